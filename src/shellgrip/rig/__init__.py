@@ -1,0 +1,1 @@
+"""The rig: compressibility correction, device drivers, simulators, digital twin, trial runner."""
