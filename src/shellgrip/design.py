@@ -144,7 +144,9 @@ class GripperDesign:
         _check_valve(self.valve_angle, self.theta)
         for name in ("shell", "film"):
             if not isinstance(getattr(self, name), Material):
-                raise DesignError(f"{name} must be a shellgrip Material, got {getattr(self, name)!r}")
+                raise DesignError(
+                    f"{name} must be a shellgrip Material, got {getattr(self, name)!r}"
+                )
         _thin_warning(self.hbar)
 
     @classmethod

@@ -43,7 +43,8 @@ def register(app: typer.Typer) -> None:
         if json_out:
             emit_json(out)
             return
-        echo(f"{layers} layers on R0 = {R0 * 1e3:g} mm, tau_w = {', '.join(f'{t:g}' for t in taus)} s")
+        taus_txt = ", ".join(f"{t:g}" for t in taus)
+        echo(f"{layers} layers on R0 = {R0 * 1e3:g} mm, tau_w = {taus_txt} s")
         for p_, hh in zip(np.degrees(phi), h, strict=True):
             echo(f"  phi = {p_:5.1f} deg   h = {hh * 1e3:.4f} mm")
 

@@ -37,7 +37,9 @@ class Material:
 
     def _check_common(self) -> None:
         if not (math.isfinite(self.G) and self.G > 0):
-            raise ValueError(f"{type(self).__name__}: shear modulus G must be > 0 Pa, got {self.G!r}")
+            raise ValueError(
+                f"{type(self).__name__}: shear modulus G must be > 0 Pa, got {self.G!r}"
+            )
         if not (math.isfinite(self.density) and self.density > 0):
             raise ValueError(
                 f"{type(self).__name__}: density must be > 0 kg/m^3, got {self.density!r}"

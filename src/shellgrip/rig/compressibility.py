@@ -20,7 +20,9 @@ P_ATM = 101325.0  #: standard atmosphere, Pa
 def _absolute(p_suction, p_atm):
     p_abs = p_atm - np.asarray(p_suction, dtype=float)
     if np.any(p_abs <= 0):
-        raise ValueError("suction pressure exceeds the atmospheric pressure: absolute pressure <= 0")
+        raise ValueError(
+            "suction pressure exceeds the atmospheric pressure: absolute pressure <= 0"
+        )
     return p_abs
 
 
