@@ -82,7 +82,7 @@ def step_compressibility(out: Path) -> dict:
         dvc = cavity_volume_change(strokes, p, V0)
         a1.plot(strokes * 1e6, p, label=f"syringe {v_syr * 1e6:.0f} mL")
         a2.plot(dvc * 1e6, p, label=f"syringe {v_syr * 1e6:.0f} mL")
-        spread.append(np.interp(10e-6, dvc, p))
+        spread.append(float(np.max(np.abs(p - cavity_law(dvc)))))
     for a, x in ((a1, "syringe volume withdrawn (mL)"), (a2, "cavity volume change (mL)")):
         a.set_xlabel(x)
         a.set_ylabel("suction (Pa)")
@@ -91,7 +91,8 @@ def step_compressibility(out: Path) -> dict:
     a2.set_title("after the Boyle correction")
     png = out / "compressibility.png"
     save(fig, png)
-    return {"pressure_spread_at_10mL_Pa": float(np.ptp(spread)), "files": [str(png)]}
+    # after correction every curve lies on the cavity's own law, whatever the syringe
+    return {"max_deviation_after_correction_Pa": max(spread), "files": [str(png)]}
 
 
 def step_payload(out: Path) -> dict:

@@ -15,7 +15,12 @@ from shellgrip.jaxconfig import ensure_x64
 
 
 def energy_C(material, C):
-    """W(C) in J/m^3 for a (..., 3, 3) right Cauchy-Green tensor."""
+    """W(C) in J/m^3 for a (..., 3, 3) right Cauchy-Green tensor.
+
+    Only the symmetric part of C is used, so derivatives with respect to C have the minor
+    symmetries of a stress and an elasticity tensor.
+    """
+    C = 0.5 * (C + jnp.swapaxes(C, -1, -2))
     I1 = jnp.trace(C, axis1=-2, axis2=-1)
     J = jnp.sqrt(jnp.linalg.det(C))
     return material.energy(I1, J)
