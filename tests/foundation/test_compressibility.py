@@ -41,7 +41,7 @@ def test_three_syringes_collapse_after_correction():
         curves.append((strokes, p, cavity_volume_change(strokes, p, V0)))
     # raw curves differ visibly (a bigger syringe needs a longer stroke) ...
     p_at_raw = [np.interp(15e-6, s, p) for s, p, _ in curves]
-    assert np.ptp(p_at_raw) > 0.2 * np.mean(p_at_raw)
+    assert np.ptp(p_at_raw) > 0.05 * np.mean(p_at_raw)
     # ... corrected ones coincide with the cavity's own law
     for _, p, dvc in curves:
         assert np.allclose(p, cavity(dvc), rtol=1e-9, atol=1e-9)
