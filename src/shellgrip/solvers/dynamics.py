@@ -1,0 +1,256 @@
+"""Implicit dynamics (HHT-alpha) with an optional scalar constraint, for quasi-static paths.
+
+SPEC section 4 follows the gripper through its instabilities with implicit dynamics: a
+slow (20 s) volume ramp, small inertia, stiffness-proportional Rayleigh damping.  This
+module integrates
+
+    M a + C v + f_int(u) - lam * dg(u) = f_ext(t),     g(u, t) = 0   (optional)
+
+with the Hilber-Hughes-Taylor alpha method (Hilber, Hughes & Taylor 1977): second-order
+accurate, unconditionally stable for linear problems, with numerical dissipation of the
+high frequencies controlled by ``alpha`` in [-1/3, 0] (alpha = 0 is the trapezoidal rule;
+-0.05 is ABAQUS/Standard's default for transient fidelity, -0.41 its "quasi-static"
+choice).  C = beta K_t(u) is stiffness-proportional Rayleigh damping with the current
+tangent.  The constraint (e.g. a prescribed cavity volume) is enforced exactly at the end
+of every step; its multiplier ``lam`` is the reaction (the cavity pressure).
+
+The step size adapts between ``dt_min`` and ``dt_max``: it grows after easy steps (few
+Newton iterations) and is cut back on failure; a step that fails at ``dt_min`` stops the run
+with :class:`DynamicsError`, keeping every accepted step in the result.
+
+DOF layout: flat vectors of length n.  Mass is a length-n diagonal (lumped).  Matrices
+from the system may be dense numpy arrays or scipy.sparse matrices.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+class DynamicsError(RuntimeError):
+    """The integrator could not continue; ``result`` holds the accepted steps."""
+
+    def __init__(self, message: str, result: DynamicsResult):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass(frozen=True)
+class DynamicsOptions:
+    """Options of :func:`integrate` (times in s)."""
+
+    t_end: float = 20.0
+    dt_initial: float = 0.02
+    dt_min: float = 1e-4
+    dt_max: float = 0.2
+    alpha: float = -0.05
+    rayleigh_beta: float = 0.01
+    rtol: float = 1e-8  # residual norm relative to the reference force norm
+    atol: float = 1e-12  # absolute residual floor (N)
+    max_iterations: int = 15
+    easy_iterations: int = 4  # grow dt after a step converging in at most this many
+    grow: float = 1.5
+    cut: float = 0.25
+
+    def __post_init__(self):
+        if not (-1 / 3 - 1e-12 <= self.alpha <= 0):
+            raise ValueError(f"HHT alpha must lie in [-1/3, 0], got {self.alpha}")
+        if not (0 < self.dt_min <= self.dt_initial <= self.dt_max):
+            raise ValueError("need 0 < dt_min <= dt_initial <= dt_max, got "
+                             f"{self.dt_min}, {self.dt_initial}, {self.dt_max}")
+        if self.rayleigh_beta < 0:
+            raise ValueError(f"Rayleigh beta must be >= 0 s, got {self.rayleigh_beta}")
+
+
+@dataclass
+class DynamicsSystem:
+    """The discrete system being integrated.
+
+    Attributes:
+        mass: (n,) lumped mass (kg).
+        internal: u -> (f_int (n,), K_t (n, n)), internal force (N) and tangent (N/m).
+        energy: u -> strain energy (J), for the energy log (optional).
+        external: t -> f_ext (n,) (N) (optional).
+        constraint: (u, t) -> (g, dg (n,), d2g (n, n) or None): a scalar constraint
+            g(u, t) = 0 with multiplier lam (optional).
+        fixed: indices of DOFs held at their initial value.
+    """
+
+    mass: np.ndarray
+    internal: Callable
+    energy: Callable | None = None
+    external: Callable | None = None
+    constraint: Callable | None = None
+    fixed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+
+@dataclass
+class DynamicsResult:
+    """Accepted steps: times (s), displacements, velocities, multipliers, energies, log."""
+
+    t: list = field(default_factory=list)
+    u: list = field(default_factory=list)
+    v: list = field(default_factory=list)
+    lam: list = field(default_factory=list)
+    kinetic: list = field(default_factory=list)
+    strain: list = field(default_factory=list)
+    iterations: list = field(default_factory=list)
+    dissipated: list = field(default_factory=list)
+    elapsed_s: float = 0.0
+    stopped: str | None = None
+
+
+def _as_sparse(K):
+    return K if sp.issparse(K) else sp.csc_matrix(K)
+
+
+def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOptions(),
+              v0=None, lam0: float = 0.0, on_step: Callable | None = None,
+              keep_every: int = 1) -> DynamicsResult:
+    """Integrate from rest (or ``v0``) to ``options.t_end``.
+
+    ``on_step(step_info: dict)`` is called after each accepted step (for progress logs
+    and writing results as they go); returning ``False`` stops the run cleanly.
+    """
+    o = options
+    n = u0.size
+    m = np.asarray(system.mass, dtype=float)
+    free = np.setdiff1d(np.arange(n), system.fixed)
+    alpha = o.alpha
+    gamma = 0.5 - alpha
+    beta_nm = 0.25 * (1.0 - alpha) ** 2
+
+    def forces(u, t, lam):
+        f, K = system.internal(u)
+        fe = system.external(t) if system.external is not None else 0.0
+        if system.constraint is not None:
+            g, dg, d2g = system.constraint(u, t)
+        else:
+            g, dg, d2g = 0.0, None, None
+        return f, _as_sparse(K), fe, g, dg, d2g
+
+    u = np.array(u0, dtype=float)
+    v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
+    lam = float(lam0)
+    t = 0.0
+    f_n, K_n, fe_n, _, dg_n, _ = forces(u, t, lam)
+    damping_n = o.rayleigh_beta * (K_n @ v)
+    # initial acceleration from equilibrium of the first state
+    rhs = fe_n - f_n - damping_n + (lam * dg_n if dg_n is not None else 0.0)
+    a = np.zeros(n)
+    a[free] = rhs[free] / np.where(m[free] > 0, m[free], 1.0)
+    res = DynamicsResult()
+    scale = max(np.linalg.norm(f_n[free]), np.linalg.norm(np.atleast_1d(fe_n)), 1e-30)
+
+    def record(it_count, dissip):
+        res.t.append(t)
+        res.u.append(u.copy())
+        res.v.append(v.copy())
+        res.lam.append(lam)
+        res.kinetic.append(0.5 * float(v @ (m * v)))
+        res.strain.append(float(system.energy(u)) if system.energy is not None else math.nan)
+        res.iterations.append(it_count)
+        res.dissipated.append(dissip)
+
+    record(0, 0.0)
+    dt = o.dt_initial
+    t0 = time.perf_counter()
+    dissipated = 0.0
+    step = 0
+    while t < o.t_end - 1e-12 * o.t_end:
+        dt = min(dt, o.t_end - t)
+        t1 = t + dt
+        # predictor: constant-acceleration Newmark update of u
+        u1 = u + dt * v + dt * dt * (0.5 - beta_nm) * a
+        u1[system.fixed] = u[system.fixed]
+        lam1 = lam
+        converged = False
+        history = []
+        for it in range(1, o.max_iterations + 1):
+            a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
+            v1 = v + dt * ((1 - gamma) * a + gamma * a1)
+            f1, K1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
+            cforce1 = lam1 * dg1 if dg1 is not None else 0.0
+            cforce_n = lam * dg_n if dg_n is not None else 0.0
+            damp1 = o.rayleigh_beta * (K1 @ v1)
+            r = (m * a1 + (1 + alpha) * (damp1 + f1 - cforce1 - fe1)
+                 - alpha * (damping_n + f_n - cforce_n - fe_n))
+            r[system.fixed] = 0.0
+            rn = float(np.linalg.norm(r[free]))
+            gn = abs(float(g1)) if system.constraint is not None else 0.0
+            history.append(rn)
+            if rn <= o.rtol * scale + o.atol and (system.constraint is None or
+                                                  gn <= 1e-12 * (1 + abs(float(g1) + 1))):
+                if it > 1 or rn == 0.0:
+                    converged = True
+                    break
+            c_a = 1.0 / (beta_nm * dt * dt)
+            c_v = gamma / (beta_nm * dt)
+            Keff = (sp.diags(m * c_a) + (1 + alpha) * ((1 + o.rayleigh_beta * c_v) * K1))
+            if system.constraint is not None and d2g1 is not None:
+                Keff = Keff - (1 + alpha) * lam1 * _as_sparse(d2g1)
+            Kff = _as_sparse(Keff).tocsc()[free][:, free]
+            try:
+                lu = spla.splu(Kff.tocsc(), permc_spec="MMD_AT_PLUS_A")
+            except RuntimeError:
+                break
+            du = np.zeros(n)
+            if system.constraint is None:
+                du[free] = lu.solve(-r[free])
+                dlam = 0.0
+            else:
+                # bordered system [Keff, -(1+alpha) dg; dg^T, 0] [du; dlam] = -[r; g]
+                x1 = lu.solve(-r[free])
+                x2 = lu.solve((1 + alpha) * dg1[free])
+                dgf = dg1[free]
+                denom = float(dgf @ x2)
+                if denom == 0.0 or not math.isfinite(denom):
+                    break
+                dlam = (-float(g1) - float(dgf @ x1)) / denom
+                du[free] = x1 + dlam * x2
+            if not np.all(np.isfinite(du)):
+                break
+            u1 = u1 + du
+            lam1 = lam1 + dlam
+            # a correction at round-off level also ends the iteration (residual floor)
+            if it > 1 and np.linalg.norm(du) <= 1e-13 * max(np.linalg.norm(u1), 1e-300):
+                converged = True
+                a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
+                v1 = v + dt * ((1 - gamma) * a + gamma * a1)
+                f1, K1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
+                damp1 = o.rayleigh_beta * (K1 @ v1)
+                break
+        if not converged:
+            if dt <= o.dt_min * (1 + 1e-9):
+                res.elapsed_s = time.perf_counter() - t0
+                res.stopped = (f"no convergence at t = {t1:.6g} s with dt = dt_min = {dt:.3g} s; "
+                               f"residual history {[f'{h:.2e}' for h in history]}; try a "
+                               "smaller dt_min, more damping (rayleigh_beta) or alpha = -1/3")
+                raise DynamicsError(res.stopped, res)
+            dt = max(o.dt_min, dt * o.cut)
+            continue
+        # accept
+        dissipated += float(v1 @ (o.rayleigh_beta * (K1 @ v1))) * dt
+        u, v, a, lam, t = u1, v1, a1, lam1, t1
+        f_n, K_n, fe_n, dg_n = f1, K1, fe1, dg1
+        damping_n = damp1
+        step += 1
+        if step % keep_every == 0 or t >= o.t_end - 1e-12:
+            record(it, dissipated)
+        if on_step is not None:
+            info = {"step": step, "t": t, "dt": dt, "iterations": it, "lam": lam,
+                    "u": u, "v": v, "kinetic": 0.5 * float(v @ (m * v))}
+            if on_step(info) is False:
+                res.stopped = "stopped by callback"
+                break
+        if it <= o.easy_iterations:
+            dt = min(o.dt_max, dt * o.grow)
+    res.elapsed_s = time.perf_counter() - t0
+    return res

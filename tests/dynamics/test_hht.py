@@ -1,0 +1,98 @@
+"""HHT-alpha integrator on exactly solvable systems (STYLE.md: PyElastica's practice).
+
+Independent answers: the closed-form free response of a damped oscillator
+m x'' + c x' + k x = 0, and the HHT method's known second-order convergence
+(Hilber, Hughes & Taylor 1977, Earthquake Eng. Struct. Dyn. 5:283).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from shellgrip.solvers.dynamics import DynamicsError, DynamicsOptions, DynamicsSystem, integrate
+
+
+def oscillator(m=2.0, k=50.0, beta=0.01):
+    def internal(u):
+        return k * u, np.array([[k]])
+
+    return DynamicsSystem(mass=np.array([m]), internal=internal,
+                          energy=lambda u: 0.5 * k * float(u @ u)), m, k, beta
+
+
+def exact(t, x0, m, k, c):
+    wn = math.sqrt(k / m)
+    zeta = c / (2 * math.sqrt(k * m))
+    wd = wn * math.sqrt(1 - zeta**2)
+    return x0 * np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
+
+
+def run(dt, alpha=-0.05, beta=0.01):
+    sys_, m, k, b = oscillator(beta=beta)
+    opts = DynamicsOptions(t_end=2.0, dt_initial=dt, dt_min=dt, dt_max=dt, alpha=alpha,
+                           rayleigh_beta=beta, grow=1.0, rtol=1e-11)
+    # start from rest at x0 = 0.01: an initial displacement needs u0 and a free start
+    res = integrate(sys_, np.array([0.01]), opts)
+    t = np.array(res.t)
+    x = np.array([u[0] for u in res.u])
+    return t, x, m, k, beta * k
+
+
+@pytest.mark.parametrize("alpha", [0.0, -0.05, -0.3])
+def test_damped_oscillator_second_order(alpha):
+    errs = []
+    dts = [0.02, 0.01, 0.005]
+    for dt in dts:
+        t, x, m, k, c = run(dt, alpha)
+        errs.append(np.max(np.abs(x - exact(t, 0.01, m, k, c))))
+    rate = np.polyfit(np.log(dts), np.log(errs), 1)[0]
+    assert rate == pytest.approx(2.0, abs=0.15)
+    assert errs[-1] < 0.01 * 0.01  # under 1 % of the 10 mm amplitude at dt = 5 ms
+
+
+def test_energy_balance_of_damped_oscillator():
+    sys_, m, k, _ = oscillator()
+    opts = DynamicsOptions(t_end=2.0, dt_initial=0.002, dt_min=0.002, dt_max=0.002, alpha=0.0,
+                           rayleigh_beta=0.01, grow=1.0, rtol=1e-11)
+    res = integrate(sys_, np.array([0.01]), opts)
+    total0 = res.strain[0] + res.kinetic[0]
+    total1 = res.strain[-1] + res.kinetic[-1] + res.dissipated[-1]
+    assert total1 == pytest.approx(total0, rel=2e-3)
+
+
+def test_constrained_pair_follows_prescribed_motion():
+    # two masses on springs; constraint u0 + u1 = s(t) = 1e-3 t.  After the (overdamped)
+    # start-up transient each mass moves at s'/2 with no acceleration, so the multiplier is
+    # spring + Rayleigh damping force: k s/2 + beta k s'/2
+    k = 1000.0
+    K = np.array([[k, 0.0], [0.0, k]])
+    s = lambda t: 1e-3 * t  # noqa: E731
+    sys_ = DynamicsSystem(mass=np.array([1e-3, 1e-3]), internal=lambda u: (K @ u, K),
+                          constraint=lambda u, t: (u[0] + u[1] - s(t), np.array([1.0, 1.0]),
+                                                   None))
+    res = integrate(sys_, np.zeros(2), DynamicsOptions(t_end=5.0, dt_initial=0.05, dt_max=0.2))
+    for t, u in zip(res.t, res.u, strict=True):
+        assert u[0] + u[1] == pytest.approx(s(t), abs=1e-14)
+    assert res.lam[-1] == pytest.approx(k * s(5.0) / 2 + 0.01 * k * 1e-3 / 2, rel=1e-3)
+    assert res.t[-1] == pytest.approx(5.0)
+
+
+def test_failure_keeps_accepted_steps():
+    # a force that becomes NaN after u > 1: the integrator stops with a clear message
+    def internal(u):
+        f = np.where(u > 0.5, np.nan, 10 * u)
+        return f, np.array([[10.0]])
+
+    sys_ = DynamicsSystem(mass=np.array([1.0]), internal=internal,
+                          external=lambda t: np.array([100.0 * t]))
+    with pytest.raises(DynamicsError, match="no convergence") as exc:
+        integrate(sys_, np.zeros(1), DynamicsOptions(t_end=10, dt_initial=0.01, dt_min=1e-3))
+    assert len(exc.value.result.t) > 2
+
+
+def test_options_validation():
+    with pytest.raises(ValueError, match="alpha"):
+        DynamicsOptions(alpha=0.2)
+    with pytest.raises(ValueError, match="dt_min"):
+        DynamicsOptions(dt_min=1.0, dt_initial=0.1)
