@@ -1,0 +1,397 @@
+"""Digital twin of the rig: syringe + tubes + gripper cavity + an object, in air.
+
+Model (assumptions, also in docs/rig.md):
+
+1. **Gas**: the air in syringe + tubes + cavity is one isothermal ideal gas at uniform
+   pressure (Boyle's law, SPEC section 7): ``p_atm V0_sys = P_abs (V0_sys + s - dV_cav)``
+   with ``s`` the plunger's net withdrawn volume and ``dV_cav`` the cavity's volume loss.
+   No flow resistance in the tubes (at 70 mL/min through a few mm of bore the pressure
+   drop is a few Pa), no leaks, no temperature change.
+2. **Cavity**: quasi-static; its suction follows the gripper's P-V relation ``P = f(x)``
+   (:class:`CavityPV`, from a solver curve or a stored 3D curve) where ``x`` is the volume
+   loss due to the pressure alone (the *elastic* part).  Between curve points ``f`` is
+   linear; beyond its ends it is extended with the end slopes (flagged by
+   :attr:`DigitalTwin.extrapolated`).  Inertia and viscoelasticity are neglected (the pump
+   takes ~20 s per stroke; the shell's dynamics are ~10 ms).
+3. **Object** (:class:`GraspObject`): a sphere of radius ``r`` whose top is at height
+   ``top_z``.  When the arm lowers the film below ``top_z`` by ``delta``, the object
+   pushes the film in by the volume of the spherical cap, ``V_press = pi delta^2 (3r -
+   delta) / 3`` (the film is assumed to wrap the cap exactly); ``dV_cav = x + V_press``,
+   so the gas is compressed and the suction drops below the object-free reference at the
+   same cavity volume (SPEC section 8, contact).  When the shell buckles (``x`` passes the
+   first local maximum of ``f``, the limit point) while in contact, the object is
+   *grasped*: it moves with the gripper, ``V_press`` is frozen, and the lobes closing on it
+   are propped open by it, modelled as a wedge volume ``V_w = k_w (x - x_b)`` for
+   ``x > x_b`` that the cavity keeps in spite of the elastic deformation:
+   ``dV_cav = x + V_press - V_w``.  At the same cavity volume the suction is then above the
+   reference (SPEC section 8, release metric while held).  On inflation, when ``x`` falls
+   back to ``x_b`` the lobes no longer hold the object: it is released (``V_press = V_w =
+   0``) and the curve returns to the reference.  These object rules are a phenomenological
+   approximation chosen to reproduce the signatures of SPEC section 8, not a contact
+   mechanics computation.
+
+The equilibrium ``g(x) = p_atm V0_sys - (p_atm - f(x)) (V0_sys + s - x - V_press + V_w(x))
+= 0`` is solved on a fine grid of ``x``; the root nearest the previous state is taken, so
+a fold of the gas-loaded system (possible for soft cavities and large gas volumes) jumps
+to the other branch as a real snap-through would.
+
+Ground truth (:attr:`DigitalTwin.events`): contact, buckling, release with time, cavity
+volume change and pressure, as the detectors of :mod:`shellgrip.sensing` should find them.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from shellgrip.rig.compressibility import P_ATM
+
+
+@dataclass(frozen=True)
+class CavityPV:
+    """The cavity's quasi-static suction-volume relation.
+
+    Attributes:
+        dV: (n,) volume loss of the cavity (m^3), strictly increasing.
+        P: (n,) gauge suction (Pa) at each dV.
+        V0: undeformed cavity volume (m^3), for dVbar = dV / V0.
+        source: where the curve came from (file, solver, fixture).
+    """
+
+    dV: np.ndarray
+    P: np.ndarray
+    V0: float
+    source: str = ""
+
+    def __post_init__(self):
+        dV = np.asarray(self.dV, dtype=float)
+        P = np.asarray(self.P, dtype=float)
+        if dV.ndim != 1 or dV.shape != P.shape or dV.size < 2:
+            raise ValueError(f"CavityPV needs two 1-D arrays of equal length >= 2, got shapes "
+                             f"{dV.shape} and {P.shape}")
+        if not (np.all(np.isfinite(dV)) and np.all(np.isfinite(P))):
+            raise ValueError("CavityPV: dV and P must be finite")
+        if np.any(np.diff(dV) <= 0):
+            i = int(np.argmax(np.diff(dV) <= 0)) + 1
+            raise ValueError(f"CavityPV: dV must increase strictly (point {i}: {dV[i]!r} m^3 "
+                             f"after {dV[i - 1]!r}); a curve that folds back in volume needs "
+                             "its volume-controlled branch")
+        if not (self.V0 > 0):
+            raise ValueError(f"CavityPV: V0 must be > 0 m^3, got {self.V0!r}")
+        dV.setflags(write=False)
+        P.setflags(write=False)
+        object.__setattr__(self, "dV", dV)
+        object.__setattr__(self, "P", P)
+
+    @classmethod
+    def from_arrays(cls, dV, P, V0: float, normalized: bool = False,
+                    source: str = "arrays") -> CavityPV:
+        """From arrays; ``normalized=True`` means ``dV`` is dVbar = dV / V0."""
+        dV = np.asarray(dV, dtype=float)
+        return cls(dV * V0 if normalized else dV, P, V0, source)
+
+    @classmethod
+    def from_csv(cls, path, V0: float) -> CavityPV:
+        """Read a curve CSV with columns ``dVbar,P_Pa`` (``shellgrip deflate --out``) or
+        ``dV_mL,P_Pa``; lines starting with ``#`` are comments."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise OSError(f"cannot read the P-V curve {path}: {exc.strerror}") from None
+        rows = [r for r in csv.reader(ln for ln in text.splitlines()
+                                      if ln.strip() and not ln.lstrip().startswith("#"))]
+        if not rows:
+            raise ValueError(f"{path}: empty P-V curve file")
+        header = [c.strip() for c in rows[0]]
+        if "P_Pa" not in header or not ({"dVbar", "dV_mL"} & set(header)):
+            raise ValueError(f"{path}:1: a P-V curve needs columns dVbar,P_Pa (or dV_mL,P_Pa), "
+                             f"got {header}")
+        jp = header.index("P_Pa")
+        norm = "dVbar" in header
+        jv = header.index("dVbar" if norm else "dV_mL")
+        dv, p = [], []
+        for k, r in enumerate(rows[1:], start=2):
+            try:
+                dv.append(float(r[jv]))
+                p.append(float(r[jp]))
+            except (ValueError, IndexError):
+                raise ValueError(f"{path}:{k}: cannot read row {r}") from None
+        dv_a = np.asarray(dv)
+        return cls(dv_a * V0 if norm else dv_a * 1e-6, np.asarray(p), V0, str(path))
+
+    @classmethod
+    def from_design(cls, design, **solver_options) -> CavityPV:
+        """Compute the curve with the axisymmetric deflation solver (when installed).
+
+        Calls ``shellgrip.analysis.deflate.deflate(design, **solver_options)`` and reads
+        ``dVbar`` (or ``dV``) and ``P`` (or ``P_Pa``/``pressure``) from its result.
+        """
+        try:
+            from shellgrip.analysis import deflate as deflate_mod
+        except ImportError:
+            raise ValueError("the deflation solver (shellgrip.analysis.deflate) is not "
+                             "available in this installation; pass a P-V curve file instead "
+                             "(CSV with columns dVbar,P_Pa, e.g. from 'shellgrip deflate "
+                             "--out DIR')") from None
+        res = deflate_mod.deflate(design, **solver_options)
+        V0 = design.cavity_volume
+
+        def get(*names):
+            for n in names:
+                v = res.get(n) if isinstance(res, dict) else getattr(res, n, None)
+                if v is not None:
+                    return np.asarray(v, dtype=float)
+            raise ValueError(f"deflate() result has none of {names}")
+
+        try:
+            dv = get("dVbar") * V0
+        except ValueError:
+            dv = get("dV")
+        p = get("P_Pa", "P", "pressure")
+        keep = np.concatenate(([True], np.diff(dv) > 0))  # the volume-controlled branch
+        return cls(dv[keep], p[keep], V0, "shellgrip.analysis.deflate")
+
+    def to_csv(self, path) -> Path:
+        path = Path(path)
+        lines = ["dVbar,P_Pa"] + [f"{float(v) / self.V0!r},{float(p)!r}" for v, p in
+                                  zip(self.dV, self.P, strict=True)]
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+    def pressure(self, dV):
+        """Suction (Pa) at elastic volume loss ``dV`` (m^3, any shape); linear in between,
+        end slopes beyond the ends."""
+        x = np.asarray(dV, dtype=float)
+        p = np.interp(x, self.dV, self.P)
+        lo = (self.P[1] - self.P[0]) / (self.dV[1] - self.dV[0])
+        hi = (self.P[-1] - self.P[-2]) / (self.dV[-1] - self.dV[-2])
+        p = np.where(x < self.dV[0], self.P[0] + lo * (x - self.dV[0]), p)
+        return np.where(x > self.dV[-1], self.P[-1] + hi * (x - self.dV[-1]), p)
+
+    @property
+    def limit_point(self) -> tuple[float, float] | None:
+        """(dV, P) of the first local maximum of P (the buckling limit point), or None if
+        P never decreases."""
+        d = np.diff(self.P)
+        idx = np.flatnonzero((d[:-1] > 0) & (d[1:] <= 0))
+        if idx.size == 0:
+            return None
+        i = int(idx[0]) + 1
+        return float(self.dV[i]), float(self.P[i])
+
+
+def illustrative_buckling_curve(V0: float, p_buckle: float = 150.0, xb: float = 0.2,
+                                xm: float = 0.45, x_end: float = 0.9, n: int = 400) -> CavityPV:
+    """A smooth ILLUSTRATIVE P-V curve (not a solver result): a cubic in dVbar with a local
+    maximum ``p_buckle`` (Pa) at ``dVbar = xb`` (the buckling limit point) and a local
+    minimum at ``xm``, ``P = c (x^3 - 1.5 (xb + xm) x^2 + 3 xb xm x)``.
+
+    Used by tests as a documented closed-form fixture and by the demo when no solver
+    curve is available; every use is labelled with ``source`` =
+    ``"illustrative cubic (not a solver result)"``.
+    """
+    def shape(x):
+        return x**3 - 1.5 * (xb + xm) * x**2 + 3 * xb * xm * x
+
+    c = p_buckle / shape(xb)
+    x = np.linspace(0.0, x_end, n)
+    return CavityPV(x * V0, c * shape(x), V0, "illustrative cubic (not a solver result)")
+
+
+@dataclass(frozen=True)
+class GraspObject:
+    """A sphere on the table under the gripper.
+
+    Attributes:
+        radius: sphere radius (m).
+        top_z: height of its top (m) in the frame of the arm's TCP z after subtracting
+            ``DigitalTwin.film_offset`` (i.e. the film touches the object when
+            ``z_tcp - film_offset == top_z``).
+        wedge_fraction: k_w of the wedge volume V_w = k_w (x - x_b) once grasped (-).
+    """
+
+    radius: float = 0.015
+    top_z: float = 0.0
+    wedge_fraction: float = 0.15
+
+    def __post_init__(self):
+        if not (self.radius > 0):
+            raise ValueError(f"object radius must be > 0 m, got {self.radius!r}")
+        if not (0 <= self.wedge_fraction < 1):
+            raise ValueError(f"wedge_fraction must lie in [0, 1), got {self.wedge_fraction!r}")
+
+    def cap_volume(self, delta: float) -> float:
+        """Volume (m^3) of the spherical cap of height ``delta`` (clipped to [0, 2r])."""
+        d = min(max(delta, 0.0), 2 * self.radius)
+        return math.pi * d * d * (3 * self.radius - d) / 3.0
+
+
+@dataclass
+class TwinEvent:
+    """A ground-truth key point: kind, time (s), cavity volume change (m^3), suction (Pa)."""
+
+    kind: str
+    t: float
+    dV: float
+    p: float
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "t_s": self.t, "dV_m3": self.dV, "dV_mL": self.dV * 1e6,
+                "p_Pa": self.p, **self.extra}
+
+
+class DigitalTwin:
+    """The coupled syringe-gas-cavity-object system (see the module docstring).
+
+    Args:
+        pv: the cavity's :class:`CavityPV`.
+        V_syringe0: gas volume in the syringe at the start (m^3), e.g. 50, 100, 150 mL.
+        V_tubes: gas volume of the tubes and fittings (m^3).
+        obj: :class:`GraspObject`, or None for a reference run (no object).
+        plunger: callable ``() -> s`` net withdrawn volume (m^3) now (the pump simulator's
+            :meth:`~shellgrip.rig.pump_sim.SyringePumpModel.net_withdrawn`), or None.
+        arm_z: callable ``() -> z`` TCP height (m) now, or None (the film stays at
+            ``film_z0``).
+        film_offset: TCP height minus film height (m).
+        clock: the shared clock.
+        p_atm: atmospheric pressure (Pa).
+    """
+
+    def __init__(self, pv: CavityPV, V_syringe0: float = 100e-6, V_tubes: float = 5e-6,
+                 obj: GraspObject | None = None, plunger=None, arm_z=None,
+                 film_offset: float = 0.0, clock=None, p_atm: float = P_ATM,
+                 grid_points: int = 6000):
+        if not (V_syringe0 >= 0 and V_tubes >= 0):
+            raise ValueError("V_syringe0 and V_tubes must be >= 0 m^3")
+        self.pv = pv
+        self.V_syringe0 = float(V_syringe0)
+        self.V_tubes = float(V_tubes)
+        self.V0_sys = self.V_syringe0 + self.V_tubes + pv.V0
+        self.obj = obj
+        self.plunger = plunger
+        self.arm_z = arm_z
+        self.film_offset = float(film_offset)
+        self.clock = clock
+        self.p_atm = float(p_atm)
+        lp = pv.limit_point
+        self.x_buckle = lp[0] if lp is not None else math.inf
+        span = pv.dV[-1] - pv.dV[0]
+        self._grid = np.linspace(pv.dV[0] - 0.3 * span, pv.dV[-1] + 0.3 * span, grid_points)
+        self._fgrid = pv.pressure(self._grid)
+        self._lock = threading.RLock()
+        # state
+        self.x = 0.0
+        self.p = float(pv.pressure(0.0))
+        self.dV_cav = 0.0
+        self.s = 0.0
+        self.V_press = 0.0
+        self.V_wedge = 0.0
+        self.in_contact = False
+        self.grasped = False
+        self.released = False
+        self.buckled = False
+        self.extrapolated = False
+        self.events: list[TwinEvent] = []
+        self.history: list[tuple[float, float, float, float, float]] = []  # t,s,dVc,p,x
+        self.last_p = self.p
+        self._s_peak = 0.0  # the largest stroke so far: below it the syringe is inflating
+
+    # -- equilibrium ----------------------------------------------------------------------
+    def _wedge(self, x):
+        if not self.grasped or self.released or self.obj is None:
+            return np.zeros_like(x)
+        return self.obj.wedge_fraction * np.maximum(np.asarray(x) - self.x_buckle, 0.0)
+
+    def equilibrium(self, s: float, V_press: float, x_prev: float | None = None) -> float:
+        """Elastic volume loss x (m^3) that balances the gas for plunger stroke ``s`` and
+        object volume ``V_press``; the root nearest ``x_prev`` (default: current x)."""
+        g = self._grid
+        gas = self.V0_sys + s - g - V_press + self._wedge(g)
+        r = self.p_atm * self.V0_sys - (self.p_atm - self._fgrid) * gas
+        sc = np.flatnonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0)
+        if sc.size == 0:
+            raise ValueError(f"digital twin: no equilibrium for a stroke of {s * 1e6:.3g} mL "
+                             "within the P-V curve's range (extend the curve)")
+        x0, x1, r0, r1 = g[sc], g[sc + 1], r[sc], r[sc + 1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            roots = np.where(r1 != r0, x0 - r0 * (x1 - x0) / (r1 - r0), x0)
+        ref = self.x if x_prev is None else x_prev
+        return float(roots[np.argmin(np.abs(roots - ref))])
+
+    def update(self, t: float, s: float, z_tcp: float | None = None) -> float:
+        """Advance the state to time ``t`` (s) with plunger stroke ``s`` (m^3) and TCP height
+        ``z_tcp`` (m); returns the suction (Pa).  Calls must come in time order."""
+        with self._lock:
+            self.s = float(s)
+            if self.obj is not None and not self.released:
+                if self.grasped:
+                    pass  # the object moves with the gripper: V_press stays frozen
+                elif z_tcp is not None:
+                    delta = self.obj.top_z - (z_tcp - self.film_offset)
+                    self.V_press = self.obj.cap_volume(delta)
+                    if delta > 0 and not self.in_contact:
+                        self.in_contact = True
+                        x = self.equilibrium(self.s, self.V_press)
+                        self._record("contact", t, x)
+                    elif delta <= 0:
+                        self.in_contact = False
+            x = self.equilibrium(self.s, self.V_press)
+            if not self.buckled and x >= self.x_buckle:
+                self.buckled = True
+                if self.in_contact and self.obj is not None and not self.grasped:
+                    self.grasped = True
+                x = self.equilibrium(self.s, self.V_press, x)
+                self._record("buckling", t, x, grasped=self.grasped)
+            if self.grasped and not self.released and x < self.x_buckle and self.s < self._s_peak:
+                self.released = True
+                self.V_press = 0.0
+                x = self.equilibrium(self.s, 0.0, x)
+                self._record("release", t, x)
+            self._s_peak = max(self._s_peak, self.s)
+            self._set_state(x)
+            self.history.append((t, self.s, self.dV_cav, self.p, self.x))
+            if len(self.history) > 200000:
+                del self.history[:100000]
+            return self.p
+
+    def _set_state(self, x: float) -> None:
+        self.x = x
+        self.V_wedge = float(self._wedge(np.asarray(x)))
+        self.dV_cav = x + self.V_press - self.V_wedge
+        self.p = float(self.pv.pressure(x))
+        self.extrapolated = bool(x < self.pv.dV[0] or x > self.pv.dV[-1])
+        self.last_p = self.p
+
+    def _record(self, kind: str, t: float, x: float, **extra) -> None:
+        self._set_state(x)
+        self.events.append(TwinEvent(kind, t, self.dV_cav, self.p, extra))
+
+    def update_now(self) -> float:
+        """Advance to the clock's time using the plunger and arm callables; returns the
+        suction (Pa).  This is the sensor simulator's pressure source."""
+        t = self.clock.now() if self.clock is not None else 0.0
+        s = self.plunger() if self.plunger is not None else 0.0
+        z = self.arm_z() if self.arm_z is not None else None
+        return self.update(t, s, z)
+
+    def absolute_pressure(self) -> float:
+        return self.p_atm - self.p
+
+    def ground_truth(self) -> dict:
+        """Key points and model parameters, JSON-able."""
+        with self._lock:
+            return {"events": [e.to_dict() for e in self.events],
+                    "V0_system_m3": self.V0_sys, "V_syringe0_m3": self.V_syringe0,
+                    "V_tubes_m3": self.V_tubes, "V_cavity_m3": self.pv.V0,
+                    "pv_source": self.pv.source, "x_buckle_m3": self.x_buckle,
+                    "object": None if self.obj is None else {
+                        "radius_m": self.obj.radius, "top_z_m": self.obj.top_z,
+                        "wedge_fraction": self.obj.wedge_fraction},
+                    "grasped": self.grasped, "released": self.released}

@@ -1,0 +1,137 @@
+"""Digital twin: Boyle's law, the compressibility correction, object signatures, snaps.
+
+The cavity P-V curve here is the closed-form TEST FIXTURE
+:func:`shellgrip.rig.twin.illustrative_buckling_curve` (a cubic with a limit point), not a
+solver result; every check is against an independent answer (Boyle's law evaluated
+directly, the fixture's own formula, the SPEC section 7 correction).
+"""
+
+import numpy as np
+import pytest
+
+from shellgrip.rig.compressibility import P_ATM, cavity_volume_change
+from shellgrip.rig.twin import CavityPV, DigitalTwin, GraspObject, illustrative_buckling_curve
+
+V_CAV = 3.2725e-5  # hemisphere R = 25 mm: 2/3 pi R^3 (design.cavity_volume)
+ML = 1e-6
+
+
+@pytest.fixture
+def pv():
+    return illustrative_buckling_curve(V_CAV)
+
+
+def test_fixture_curve_has_its_documented_limit_point(pv):
+    xb, pb = pv.limit_point
+    assert xb / V_CAV == pytest.approx(0.2, abs=0.003)
+    assert pb == pytest.approx(150.0, rel=1e-3)
+
+
+def test_equilibrium_satisfies_boyle(pv):
+    tw = DigitalTwin(pv, V_syringe0=100 * ML, V_tubes=5 * ML)
+    for s in np.linspace(0, 25 * ML, 11):
+        p = tw.update(0.0, s)
+        # Boyle: p_atm V0 = (p_atm - p) (V0 + s - dV_cav)
+        lhs = P_ATM * tw.V0_sys
+        rhs = (P_ATM - p) * (tw.V0_sys + s - tw.dV_cav)
+        assert rhs == pytest.approx(lhs, rel=1e-9)
+        assert p == pytest.approx(float(pv.pressure(tw.dV_cav)), abs=1e-6)
+
+
+def test_corrected_curves_for_50_100_150_mL_syringes_coincide(pv):
+    # SPEC section 7: after the Boyle correction, deflations with different syringe start
+    # volumes coincide - and equal the cavity's own P-V curve
+    s = np.linspace(0, 25 * ML, 200)
+    raw, corrected = [], []
+    for v_syr in (50 * ML, 100 * ML, 150 * ML):
+        tw = DigitalTwin(pv, V_syringe0=v_syr, V_tubes=5 * ML)
+        p = np.array([tw.update(0.0, si) for si in s])
+        raw.append(p)
+        dvc = cavity_volume_change(s, p, tw.V0_sys)
+        corrected.append(np.interp(np.linspace(1, 20, 50) * ML, dvc, p))
+    grid = np.linspace(1, 20, 50) * ML
+    truth = pv.pressure(grid)
+    for c in corrected:
+        assert np.max(np.abs(c - truth)) < 0.05  # Pa: linear interpolation on 200 strokes
+    assert np.max(np.abs(raw[0] - raw[2])) > 2.0  # the raw curves do differ
+
+
+def _run(pv, obj, z_of_s, V_syr=100 * ML):
+    tw = DigitalTwin(pv, V_syringe0=V_syr, V_tubes=5 * ML, obj=obj)
+    strokes = np.concatenate([np.linspace(0, 25 * ML, 800), np.linspace(25 * ML, 0, 800)])
+    out = [(tw.update(i * 0.01, s, z_of_s(i, s)), tw.dV_cav) for i, s in enumerate(strokes)]
+    return tw, np.array(out)
+
+
+def test_object_signatures_contact_grasp_release(pv):
+    obj = GraspObject(radius=0.015, top_z=0.0, wedge_fraction=0.15)
+
+    def z(i, s):  # press 3 mm into the object from 5 mL on, lift after 25 mL
+        return 0.001 if s < 5 * ML else -0.003
+
+    tw, rec = _run(pv, obj, z)
+    kinds = [e.kind for e in tw.events]
+    assert kinds == ["contact", "buckling", "release"]
+    contact, buck, rel = tw.events
+    # contact: at the same cavity volume the suction is below the free curve, by f(x) with
+    # x = dV_cav - V_cap (cap of 3 mm on a 15 mm sphere: pi 9e-6 (0.045 - 0.003) / 3)
+    v_cap = np.pi * 9e-6 * 0.042 / 3
+    assert tw.V_press == 0.0  # released at the end
+    i_mid = np.searchsorted(rec[:800, 1], 5.5 * ML)
+    p_t, dvc = rec[i_mid]
+    assert p_t == pytest.approx(float(pv.pressure(dvc - v_cap)), abs=1e-6)
+    assert p_t < float(pv.pressure(dvc))
+    assert buck.extra["grasped"] is True
+    # held on inflation: wedge props the cavity open -> suction above the free curve
+    i_held = 800 + 100
+    p_h, dvc_h = rec[i_held]
+    assert p_h > float(pv.pressure(dvc_h))
+    # after release the state is back on the free curve
+    p_e, dvc_e = rec[-5]
+    assert p_e == pytest.approx(float(pv.pressure(dvc_e)), abs=1e-6)
+
+
+def test_reference_run_has_only_buckling(pv):
+    tw, _ = _run(pv, None, lambda i, s: None)
+    assert [e.kind for e in tw.events] == ["buckling"]
+
+
+def test_soft_cavity_with_big_gas_volume_snaps(pv):
+    # a steep drop after the peak: the gas-loaded system folds and x jumps (snap-through)
+    x = np.array([0.0, 0.2, 0.22, 0.6, 0.9]) * V_CAV
+    p = np.array([0.0, 3000.0, 500.0, 600.0, 3000.0])
+    soft = CavityPV(x, p, V_CAV, "test fixture: piecewise linear with a steep drop")
+    # 500 mL of gas: the peak (3 kPa at 6.5 mL) is reached near s = 21.5 mL, and the drop's
+    # slope times V0_sys / p_atm is ~19 > 1, the fold condition of the gas-loaded system
+    tw = DigitalTwin(soft, V_syringe0=500 * ML, V_tubes=0.0)
+    xs = []
+    for s in np.linspace(0, 25 * ML, 400):
+        tw.update(0.0, s)
+        xs.append(tw.x)
+    jumps = np.diff(xs)
+    assert jumps.max() > 0.1 * V_CAV  # one big jump
+    # and the state after the jump still satisfies Boyle
+    assert (P_ATM - tw.p) * (tw.V0_sys + 25 * ML - tw.dV_cav) == pytest.approx(
+        P_ATM * tw.V0_sys, rel=1e-9)
+
+
+def test_curve_csv_round_trip_and_errors(pv, tmp_path):
+    path = pv.to_csv(tmp_path / "pv.csv")
+    back = CavityPV.from_csv(path, V_CAV)
+    assert np.allclose(back.dV, pv.dV) and np.allclose(back.P, pv.P)
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="dVbar,P_Pa"):
+        CavityPV.from_csv(tmp_path / "bad.csv", V_CAV)
+    with pytest.raises(ValueError, match="increase"):
+        CavityPV(np.array([0, 2, 1.0]), np.zeros(3), V_CAV)
+
+
+def test_from_design_without_solver_says_what_to_do():
+    import importlib.util
+
+    from shellgrip import GripperDesign
+
+    if importlib.util.find_spec("shellgrip.analysis.deflate") is not None:
+        pytest.skip("the deflation solver is installed")
+    with pytest.raises(ValueError, match="curve file"):
+        CavityPV.from_design(GripperDesign())
