@@ -111,12 +111,35 @@ def screen_from_deflation(res, settings: SweepSettings) -> dict:  # pragma: no c
     raise SolverUnavailable("the axisymmetric screen needs shellgrip.analysis.deflate")
 
 
+def shell_available() -> tuple[bool, str]:
+    """Whether this installation has a 3D deflation, and why not if it has none.
+
+    The 3D path exists when :mod:`shellgrip.analysis.deflate` lists ``"shell"`` in its
+    ``SOLVERS``.
+    """
+    try:
+        import shellgrip.analysis.deflate as mod
+    except ImportError as exc:
+        return False, f"shellgrip.analysis.deflate cannot be imported ({exc})"
+    solvers = getattr(mod, "SOLVERS", None)
+    if solvers is None or "shell" not in solvers:
+        return False, ("shellgrip.analysis.deflate has no 3D solver (its SOLVERS are "
+                       f"{tuple(solvers) if solvers else 'not declared'}); the 3D deflation "
+                       "of issue 5 has not landed")
+    return True, ""
+
+
 def shell_case(design, settings: SweepSettings) -> dict:
-    """3D deflation of one design, classified by M_DC and M_CF (SPEC section 5)."""
-    raise SolverUnavailable(
-        "3D deflation (solver='shell', issue 5) is not available in this installation: "
-        "no 3D result can be computed for this case"
-    )
+    """3D deflation of one design, classified by M_DC and M_CF (SPEC section 5).
+
+    Raises SolverUnavailable when this installation has no 3D deflation
+    (:func:`shell_available`): no 3D result is ever made up.
+    """
+    ok, reason = shell_available()
+    if not ok:
+        raise SolverUnavailable(f"3D deflation (solver='shell') is not available: {reason}")
+    raise SolverUnavailable(  # pragma: no cover - until the 3D deflation lands
+        "3D deflation is declared but the sweep does not know its result layout yet")
 
 
 def finite_or_none(x):

@@ -254,6 +254,7 @@ def run_sweep(
     retry_failed: bool = False,
     progress: bool | None = None,
     log=None,
+    record_definition: bool = True,
 ) -> SweepReport:
     """Compute the cases of ``definition`` missing from the store at ``store_path``.
 
@@ -267,6 +268,7 @@ def run_sweep(
         retry_failed: recompute cases recorded as failed by an earlier run.
         progress: progress bar (None: when stderr is a TTY).
         log: callable for log lines (None: silent).
+        record_definition: store the definition as the one ``--resume`` continues.
 
     Returns:
         :class:`SweepReport`.
@@ -276,7 +278,8 @@ def run_sweep(
     try:
         store.acquire()
         store.add_cases(definition.cases)
-        store.set_meta("definition", definition.to_dict())
+        if record_definition:
+            store.set_meta("definition", definition.to_dict())
         status = store.status_of(c.key for c in definition.cases)
         skip = {"done"} | (set() if retry_failed else {"failed"})
         todo, seen = [], set()

@@ -1,0 +1,298 @@
+"""``shellgrip sweep``: design-space sweeps (run, status, map, export).
+
+Run JSON fields: store, total, skipped, computed, failed, unavailable, retried,
+interrupted, wall_s, executor, workers, counts {status, regime}, timings {solver: {n,
+total_s, mean_s, median_s, p90_s, min_s, max_s}}, screen (with --screen: uncertain,
+sent_to_3d, shell_available, message) and map (with --map).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import typer
+
+from shellgrip.cli.common import clean_errors, echo, emit_json
+
+sweep_app = typer.Typer(help="Design-space sweeps: the regime map over hbar and tbar "
+                             "(SPEC section 5).", no_args_is_help=True)
+
+
+def _summary_table(report: dict, to_stderr: bool) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(stderr=to_stderr)
+    t = Table(title=f"sweep store {report['store']}")
+    t.add_column("status")
+    t.add_column("cases", justify="right")
+    for k, v in report["counts"]["status"].items():
+        if v:
+            t.add_row(k, str(v))
+    console.print(t)
+    for solver, regs in report["counts"]["regime"].items():
+        r = Table(title=f"regimes ({solver}{' screen' if solver == 'axisym' else ''})")
+        r.add_column("regime")
+        r.add_column("designs", justify="right")
+        for name, n in sorted(regs.items(), key=lambda kv: str(kv[0])):
+            r.add_row(str(name), str(n))
+        console.print(r)
+    for solver, tm in report.get("timings", {}).items():
+        console.print(f"{solver}: {tm['n']} cases, per case mean {tm['mean_s']:.2f} s, "
+                      f"median {tm['median_s']:.2f} s, p90 {tm['p90_s']:.2f} s, "
+                      f"max {tm['max_s']:.2f} s, total compute {tm['total_s']:.1f} s")
+    if "wall_s" in report:
+        console.print(f"this run: {report['computed']} computed, {report['failed']} failed, "
+                      f"{report['unavailable']} unavailable, {report['skipped']} already "
+                      f"stored, wall {report['wall_s']:.1f} s on {report['workers']} "
+                      f"{report['executor']} worker(s)"
+                      + (" -- INTERRUPTED" if report.get("interrupted") else ""))
+
+
+def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh, to, dv_step,
+                     dc_threshold, cf_threshold, uncertain_margin):
+    """Sweep definition from a TOML file and flags (flags override the file)."""
+    from shellgrip.sweep.definition import (
+        HBAR_RANGE,
+        TBAR_RANGE,
+        SweepSettings,
+        grid_sweep,
+        list_sweep,
+        load_toml,
+        parse_grid,
+        parse_range,
+    )
+
+    cfg = load_toml(config) if config else {"grid": None, "designs": None, "settings": {}}
+    settings = dict(cfg["settings"])
+    for name, val in (("solver", solver), ("mesh", mesh), ("to", to), ("dv_step", dv_step),
+                      ("dc_threshold", dc_threshold), ("cf_threshold", cf_threshold),
+                      ("uncertain_margin", uncertain_margin)):
+        if val is not None:
+            settings[name] = val
+    s = SweepSettings.from_dict(settings)
+    if designs:
+        pairs = []
+        for d in designs:
+            try:
+                h, t = (float(x) for x in d.split(","))
+            except ValueError:
+                raise ValueError(f"--design expects HBAR,TBAR (e.g. 0.05,0.04), got {d!r}") \
+                    from None
+            pairs.append((h, t))
+        return list_sweep(pairs, s)
+    if cfg["designs"] is not None and not any((grid, hbar, tbar)):
+        return list_sweep(cfg["designs"], s)
+    g = cfg["grid"] or {}
+    shape = parse_grid(grid or g.get("shape", "16x20"))
+    hr = parse_range(hbar, "--hbar") if hbar else (
+        parse_range(g["hbar"], "[grid] hbar") if "hbar" in g else HBAR_RANGE)
+    tr = parse_range(tbar, "--tbar") if tbar else (
+        parse_range(g["tbar"], "[grid] tbar") if "tbar" in g else TBAR_RANGE)
+    return grid_sweep(hr, tr, shape, spacing or g.get("spacing", "lin"), s)
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(sweep_app, name="sweep")
+
+
+@sweep_app.command("run")
+@clean_errors
+def run_cmd(
+    grid: str = typer.Option(None, help="grid size NHxNT: NH values of hbar, NT of tbar "
+                                        "[default 16x20]."),
+    hbar: str = typer.Option(None, help="hbar range LO:HI [default 0.005:0.1]."),
+    tbar: str = typer.Option(None, help="tbar range LO:HI [default 0.005:0.1]."),
+    spacing: str = typer.Option(None, help="grid spacing: lin or log [default lin]."),
+    design: list[str] = typer.Option(None, "--design",
+                                     help="explicit design HBAR,TBAR (repeatable; replaces "
+                                          "the grid)."),
+    store: Path = typer.Option(Path("sweep.sqlite"), help="SQLite store (created if missing)."),
+    workers: int = typer.Option(None, help="local worker processes [default: core count]."),
+    scheduler: str = typer.Option(None, help="Dask scheduler, e.g. tcp://HOST:8786 "
+                                             "(needs shellgrip[cluster])."),
+    screen: bool = typer.Option(False, help="screen with the axisymmetric solver, then run "
+                                            "3D for the designs the screen calls uncertain."),
+    solver: str = typer.Option(None, help="axisym (screen) or shell (3D) [default axisym]."),
+    mesh: int = typer.Option(None, help="solver mesh size (solver default if omitted)."),
+    to: float = typer.Option(None, help="deflation stroke |dVbar| [default 0.84]."),
+    dv_step: float = typer.Option(None, help="dVbar step for M_DC [default 0.01]."),
+    dc_threshold: float = typer.Option(None, help="M_DC threshold [default 0.15]."),
+    cf_threshold: float = typer.Option(None, help="M_CF threshold [default 0.10]."),
+    uncertain_margin: float = typer.Option(None, help="screen certainty below which a "
+                                                      "design is uncertain [default 0.25]."),
+    config: Path = typer.Option(None, help="TOML sweep file ([grid] or designs, [settings]); "
+                                           "flags override it."),
+    resume: bool = typer.Option(False, help="continue the sweep recorded in --store (its "
+                                            "own definition; no other flags needed)."),
+    retry_failed: bool = typer.Option(False, help="also recompute cases that failed before."),
+    map_png: Path = typer.Option(None, "--map", help="draw the regime map to this PNG after "
+                                                     "the run."),
+    progress: bool = typer.Option(True, help="progress bar on a TTY."),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
+):
+    """Run (or resume) a sweep; only cases missing from the store are computed."""
+    from shellgrip.sweep.definition import SweepDefinition
+    from shellgrip.sweep.executors import run_sweep
+    from shellgrip.sweep.store import SweepStore
+
+    if spacing is not None and spacing not in ("lin", "log"):
+        raise typer.BadParameter(f"expected lin or log, got {spacing!r}", param_hint="--spacing")
+    if solver is not None and solver not in ("axisym", "shell"):
+        raise typer.BadParameter(f"expected axisym or shell, got {solver!r}",
+                                 param_hint="--solver")
+    if resume:
+        if not store.exists():
+            raise ValueError(f"--resume: store {store} does not exist")
+        with SweepStore(store, readonly=True) as st:
+            d = st.get_meta("definition")
+        if d is None:
+            raise ValueError(f"--resume: store {store} records no sweep definition")
+        defn = SweepDefinition.from_dict(d)
+    else:
+        defn = build_definition(config=config, grid=grid, hbar=hbar, tbar=tbar,
+                                spacing=spacing, designs=design, solver=solver, mesh=mesh,
+                                to=to, dv_step=dv_step, dc_threshold=dc_threshold,
+                                cf_threshold=cf_threshold, uncertain_margin=uncertain_margin)
+    log = (lambda m: echo(m, quiet=True)) if json_out else echo
+    rep = run_sweep(defn, store, workers=workers, scheduler=scheduler,
+                    retry_failed=retry_failed, progress=progress, log=log)
+    out = dataclasses.asdict(rep)
+    if screen and not rep.interrupted:
+        out["screen"] = run_screen_stage(defn, store, workers=workers, scheduler=scheduler,
+                                         progress=progress, log=log)
+        with SweepStore(store, readonly=True) as st:
+            out["counts"], out["timings"] = st.counts(), st.timings()
+    if map_png:
+        from shellgrip.sweep.regime_map import plot_regime_map
+
+        out["map"] = plot_regime_map(store, map_png)
+    if json_out:
+        emit_json(out)
+    else:
+        _summary_table(out, to_stderr=False)
+        if screen:
+            echo(out.get("screen", {}).get("message", ""))
+        if map_png:
+            echo(f"map: {map_png}")
+    if rep.interrupted:
+        raise typer.Exit(130)
+
+
+def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None, log=None):
+    """3D runs for the designs the axisymmetric screen of ``defn`` marked uncertain."""
+    from shellgrip.sweep.cases import shell_available
+    from shellgrip.sweep.definition import Case, SweepDefinition
+    from shellgrip.sweep.executors import run_sweep
+    from shellgrip.sweep.store import SweepStore
+
+    keys = {c.key: c for c in defn.cases if c.settings.solver == "axisym"}
+    with SweepStore(store, readonly=True) as st:
+        unc = [keys[r["key"]] for r in st.rows(status="done", solver="axisym")
+               if r["key"] in keys and r["uncertain"]]
+    ok, reason = shell_available()
+    info = {"uncertain": len(unc), "shell_available": ok, "sent_to_3d": 0}
+    if not unc:
+        info["message"] = "screen: no uncertain designs, nothing to run in 3D"
+        return info
+    cases = tuple(Case(c.design, c.settings.replace(solver="shell")) for c in unc)
+    rep = run_sweep(SweepDefinition(cases, "list"), store, workers=workers,
+                    scheduler=scheduler, progress=progress, log=log, record_definition=False)
+    info["sent_to_3d"] = len(cases)
+    info["shell_computed"] = rep.computed
+    info["shell_unavailable"] = rep.unavailable
+    info["message"] = (
+        f"screen: {len(unc)} uncertain design(s) sent to 3D, {rep.computed} computed"
+        if ok else
+        f"screen: {len(unc)} uncertain design(s) need 3D, but 3D deflation is not available: "
+        f"{reason}; they are recorded as 'unavailable' and a later run computes them")
+    return info
+
+
+@sweep_app.command("status")
+@clean_errors
+def status_cmd(
+    store: Path = typer.Argument(..., help="sweep store (.sqlite)."),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
+):
+    """Counts per status and regime, and per-case timings, of a store.
+
+    JSON fields: store, counts {status, regime}, timings, owner (the live sweep, if any),
+    failed [{hbar, tbar, solver, error}].
+    """
+    from shellgrip.sweep.store import SweepStore
+
+    with SweepStore(store, readonly=True) as st:
+        out = {"store": str(store), "counts": st.counts(), "timings": st.timings(),
+               "owner": st.get_meta("owner"),
+               "failed": [{"hbar": r["hbar"], "tbar": r["tbar"], "solver": r["solver"],
+                           "error": r["error"]} for r in st.rows(status="failed")]}
+    if json_out:
+        emit_json(out)
+        return
+    _summary_table(out, to_stderr=False)
+    for f in out["failed"][:20]:
+        echo(f"failed: hbar={f['hbar']}, tbar={f['tbar']} ({f['solver']}): {f['error']}")
+
+
+@sweep_app.command("map")
+@clean_errors
+def map_cmd(
+    store: Path = typer.Argument(..., help="sweep store (.sqlite)."),
+    out: Path = typer.Option(Path("map.png"), help="PNG to write."),
+    log_axes: bool = typer.Option(False, "--log", help="logarithmic hbar and tbar axes."),
+    star: list[str] = typer.Option(None, help="design HBAR,TBAR to star (repeatable; default "
+                                              "the default design 0.052,0.048)."),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
+):
+    """Draw the regime map with its boundaries and three example P-V curves.
+
+    JSON fields: map, designs, regime_counts, examples, solvers, uncertain, boundaries.
+    """
+    from shellgrip.sweep.regime_map import plot_regime_map
+
+    stars = None
+    if star:
+        try:
+            stars = [tuple(float(x) for x in s.split(",")) for s in star]
+        except ValueError:
+            raise typer.BadParameter(f"expected HBAR,TBAR, got {star!r}",
+                                     param_hint="--star") from None
+    res = plot_regime_map(store, out, log_axes=log_axes, stars=stars)
+    if json_out:
+        emit_json(res)
+        return
+    echo(f"map: {res['map']} ({res['designs']} designs, {', '.join(res['solvers'])})")
+    echo("regimes: " + ", ".join(f"{k} {v}" for k, v in res["regime_counts"].items()))
+
+
+@sweep_app.command("export")
+@clean_errors
+def export_cmd(
+    store: Path = typer.Argument(..., help="sweep store (.sqlite)."),
+    csv: Path = typer.Option(None, help="write all rows to this CSV file."),
+    parquet: Path = typer.Option(None, help="write all rows to this Parquet file "
+                                            "(needs pyarrow)."),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
+):
+    """Export the store's rows (JSON fields: store, rows, csv, parquet)."""
+    from shellgrip.sweep.store import SweepStore
+
+    if not csv and not parquet:
+        raise typer.BadParameter("give --csv FILE and/or --parquet FILE")
+    out = {"store": str(store)}
+    with SweepStore(store, readonly=True) as st:
+        if csv:
+            out["rows"] = st.export_csv(csv)
+            out["csv"] = str(csv)
+        if parquet:
+            out["rows"] = st.export_parquet(parquet)
+            out["parquet"] = str(parquet)
+    if json_out:
+        emit_json(out)
+    else:
+        echo(f"{out['rows']} rows -> {', '.join(str(p) for p in (csv, parquet) if p)}",
+             quiet=False)
+    sys.stdout.flush()

@@ -1,0 +1,97 @@
+"""`shellgrip sweep run/status/map/export` and the regime map (test case function)."""
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from shellgrip.cli import app
+from shellgrip.sweep import SweepStore
+from shellgrip.sweep.regime_map import boundary_summary, map_points
+
+runner = CliRunner()
+
+
+def _run(args):
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout)
+
+
+@pytest.fixture(scope="module")
+def ring_store(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    cfg = d / "sweep.toml"
+    cfg.write_text('[grid]\nhbar = "0.01:0.1"\ntbar = "0.01:0.09"\nshape = "4x5"\n'
+                   '[settings]\nsolver = "sweep_testcases:ring_case"\n')
+    store = d / "s.sqlite"
+    out = _run(["sweep", "run", "--config", str(cfg), "--store", str(store), "--workers", "2",
+                "--json"])
+    assert out["computed"] == 20 and out["total"] == 20 and not out["interrupted"]
+    return store
+
+
+def test_run_resume_and_status(ring_store):
+    out = _run(["sweep", "run", "--store", str(ring_store), "--resume", "--json"])
+    assert out["computed"] == 0 and out["skipped"] == 20
+    st = _run(["sweep", "status", str(ring_store), "--json"])
+    assert st["counts"]["status"]["done"] == 20
+    t = st["timings"]["sweep_testcases:ring_case"]
+    assert t["n"] == 20 and 0 <= t["min_s"] <= t["median_s"] <= t["max_s"]
+
+
+def test_map_counts_and_boundaries(ring_store, tmp_path):
+    png = tmp_path / "map.png"
+    res = _run(["sweep", "map", str(ring_store), "--out", str(png), "--json"])
+    assert png.stat().st_size > 10_000
+    with SweepStore(ring_store, readonly=True) as st:
+        reg = st.counts()["regime"]["sweep_testcases:ring_case"]
+        pts = map_points(st)
+    assert {k: v for k, v in res["regime_counts"].items() if v} == reg
+    assert set(res["examples"]) == {"destructive", "constructive", "film deformation"}
+    # fixture rules: tbar > 2 hbar destructive, tbar > hbar/2 constructive, else film.
+    # At tbar = 0.03 over hbar = 0.01, 0.04, 0.07, 0.1: 1, 2, 3, 3 -> changes half-way,
+    # at hbar = 0.025 (destructive -> constructive) and 0.055 (constructive -> film).
+    row = next(r for r in boundary_summary(pts)["by_tbar"] if r["tbar"] == pytest.approx(0.03))
+    assert [(c["hbar"], c["from"], c["to"]) for c in row["changes"]] == [
+        (pytest.approx(0.025), "destructive", "constructive"),
+        (pytest.approx(0.055), "constructive", "film deformation")]
+    assert row["constructive_hbar"] == [0.04, 0.04]
+    res = _run(["sweep", "map", str(ring_store), "--out", str(tmp_path / "log.png"), "--log",
+                "--star", "0.05,0.05", "--json"])
+    assert Path(res["map"]).exists()
+
+
+def test_export_csv_and_parquet_message(ring_store, tmp_path):
+    out = _run(["sweep", "export", str(ring_store), "--csv", str(tmp_path / "a.csv"), "--json"])
+    assert out["rows"] == 20
+    assert len((tmp_path / "a.csv").read_text().splitlines()) == 21
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        res = runner.invoke(app, ["sweep", "export", str(ring_store), "--parquet",
+                                  str(tmp_path / "a.parquet")])
+        assert res.exit_code == 2 and "pyarrow" in res.output
+
+
+def test_shell_solver_unavailable_is_recorded_not_faked(tmp_path):
+    store = tmp_path / "s.sqlite"
+    out = _run(["sweep", "run", "--design", "0.05,0.04", "--solver", "shell", "--store",
+                str(store), "--workers", "1", "--json"])
+    assert out["unavailable"] == 1 and out["computed"] == 0
+    with SweepStore(store, readonly=True) as st:
+        row = st.rows()[0]
+    assert row["status"] == "unavailable" and "not available" in row["error"]
+    assert row["regime"] is None and row["curve_path"] is None
+
+
+def test_bad_flags_give_clean_errors(tmp_path):
+    res = runner.invoke(app, ["sweep", "run", "--grid", "4by5", "--store",
+                              str(tmp_path / "x.sqlite")])
+    assert res.exit_code == 2 and "NHxNT" in res.output
+    res = runner.invoke(app, ["sweep", "status", str(tmp_path / "missing.sqlite")])
+    assert res.exit_code == 2 and "does not exist" in res.output
+    res = runner.invoke(app, ["sweep", "run", "--design", "0.05", "--store",
+                              str(tmp_path / "x.sqlite")])
+    assert res.exit_code == 2 and "HBAR,TBAR" in res.output
