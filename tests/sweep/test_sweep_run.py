@@ -1,7 +1,7 @@
 """Running sweeps: local processes, Dask, failures, SIGKILL / SIGTERM and resume.
 
 The case function is tests/sweep/sweep_testcases.py:ring_case (closed-form, cheap), so
-these tests exercise the infrastructure; tests/sweep/test_axisym_sweep.py runs the real
+these tests exercise the infrastructure; tests/sweep/test_sweep_axisym.py runs the real
 axisymmetric solver end to end.
 """
 
