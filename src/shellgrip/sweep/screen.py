@@ -1,0 +1,161 @@
+"""The axisymmetric screen: a cheap regime estimate from the axisymmetric deflation.
+
+An APPROXIMATION, not the 3D classification of SPEC section 5.  The axisymmetric path is
+exact until the shell leaves axisymmetry (the first non-axisymmetric bifurcation, wave
+number n >= 1); after it the axisymmetric branch is no longer the one the gripper follows,
+and M_CF (an n = 2 measure) cannot be computed at all.  So the screen uses what the
+axisymmetric analysis does show:
+
+1. **destructive candidate** -- the axisymmetric path itself drops in pressure before any
+   non-axisymmetric bifurcation: M_DC of the curve up to the bifurcation (or the whole
+   stroke), resampled at the uniform dVbar step, exceeds the M_DC threshold (a snap of the
+   clamped-cap kind, SPEC section 5 regime 1);
+2. **constructive candidate** -- otherwise, a bifurcation with n >= 2 within the stroke
+   (the free-dome two-lobe mode appears; the 3D M_CF above threshold is assumed, not
+   computed);
+3. **film deformation candidate** -- otherwise (no bifurcation within the stroke and no
+   drop: the shell stays axisymmetric, the film takes the volume).
+
+Certainty (>= 0; 0 on a class boundary), the smallest of the terms that apply:
+
+* destructive: (M_DC - t_DC) / t_DC;
+* constructive and film: (t_DC - M_DC) / t_DC (how far from a snap);
+* constructive: (stroke - s_B) / stroke (a bifurcation just before the end of the stroke
+  leaves little stroke to ovalise the equator past t_CF), and (s_L - s_B) / s_B when an
+  axisymmetric limit point follows the bifurcation at s_L (the 3D branch may snap);
+  an n = 1 bifurcation (tilting, not the two-lobe mode) gives 0;
+* film: (s_B - stroke) / stroke when the first bifurcation is known beyond the stroke, or
+  the solver's stability margin at the end of the stroke when it gives one; when neither
+  is known, no term (the margin to the nearest bifurcation is not available).
+
+A design is *uncertain* when its certainty is below ``uncertain_margin``; ``--screen``
+sends those to 3D.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from shellgrip.analysis.regimes import (
+    CF_THRESHOLD,
+    DC_THRESHOLD,
+    DV_STEP,
+    REGIME_NAMES,
+    Regime,
+    drop_metric,
+    resample_uniform,
+)
+
+
+@dataclass(frozen=True)
+class ScreenResult:
+    """Screen of one design (see the module docstring).
+
+    Attributes:
+        regime: the candidate regime.
+        certainty: relative distance to the nearest class boundary (>= 0).
+        uncertain: certainty < uncertain_margin.
+        M_DC: drop metric of the axisymmetric curve up to the first bifurcation.
+        onset_dVbar, onset_P_Pa, onset_method: the bifurcation (method "bifurcation n=N"),
+            the pressure drop ("pressure_drop"), or NaN / "none".
+        reason: one sentence saying which rule decided.
+        terms: {name: value} of the certainty terms that applied.
+    """
+
+    regime: Regime
+    certainty: float
+    uncertain: bool
+    M_DC: float
+    onset_dVbar: float
+    onset_P_Pa: float
+    onset_method: str
+    reason: str
+    terms: dict
+
+    def metrics(self) -> dict:
+        """The store's metric columns (M_CF is None: not computable on this path)."""
+        return {"regime": int(self.regime), "regime_name": REGIME_NAMES[int(self.regime)],
+                "M_DC": self.M_DC, "M_CF": None, "onset_dVbar": self.onset_dVbar,
+                "onset_P_Pa": self.onset_P_Pa, "onset_method": self.onset_method,
+                "certainty": self.certainty, "uncertain": int(self.uncertain)}
+
+
+def screen_regime(
+    dVbar,
+    P,
+    *,
+    bifurcation: tuple[float, float, int] | None = None,
+    limit: tuple[float, float] | None = None,
+    stroke: float = 0.84,
+    bifurcation_beyond: float | None = None,
+    end_margin: float | None = None,
+    dv_step: float = DV_STEP,
+    dc_threshold: float = DC_THRESHOLD,
+    cf_threshold: float = CF_THRESHOLD,
+    uncertain_margin: float = 0.25,
+) -> ScreenResult:
+    """Screen a design from its axisymmetric deflation.
+
+    Args:
+        dVbar: (N,) volumes along the axisymmetric path (0 down to -stroke), P: (N,) Pa.
+        bifurcation: first non-axisymmetric bifurcation (dVbar, P_Pa, n) within the
+            stroke, or None.
+        limit: first axisymmetric limit point (pressure maximum) (dVbar, P_Pa), or None.
+        stroke: |dVbar| at the end of the run.
+        bifurcation_beyond: |dVbar| of the first bifurcation when it lies beyond the stroke
+            (known from an extended run), else None.
+        end_margin: the solver's relative stability margin at the end of the stroke (0 at a
+            bifurcation), else None.
+        dv_step, dc_threshold, cf_threshold: SPEC section 5 parameters (cf_threshold is
+            recorded, not used: M_CF is not available on the axisymmetric path).
+        uncertain_margin: certainty below which the design is uncertain.
+    """
+    del cf_threshold  # documented above: the screen cannot evaluate M_CF
+    v = np.asarray(dVbar, dtype=float)
+    p = np.asarray(P, dtype=float)
+    s = np.abs(v - v[0])
+    s_B = abs(bifurcation[0] - v[0]) if bifurcation is not None else None
+    n_B = int(bifurcation[2]) if bifurcation is not None else None
+    keep = s <= s_B + 1e-12 if s_B is not None else np.ones(s.size, bool)
+    if keep.sum() >= 2 and np.ptp(s[keep]) >= dv_step:
+        m_dc, k = drop_metric(v[keep], p[keep], dv_step)
+    else:  # bifurcation within the first volume step: no readings to compare
+        m_dc, k = 0.0, None
+    terms: dict = {}
+    if m_dc > dc_threshold:
+        vr, pr = resample_uniform(v[keep], p[keep], dv_step)
+        terms["drop"] = (m_dc - dc_threshold) / dc_threshold
+        regime = Regime.DESTRUCTIVE
+        onset = (float(vr[k]), float(pr[k]), "pressure_drop")
+        reason = (f"the axisymmetric path drops by {100 * m_dc:.1f} % between volume steps "
+                  f"before any non-axisymmetric bifurcation")
+    else:
+        terms["drop"] = (dc_threshold - m_dc) / dc_threshold
+        if bifurcation is not None:
+            regime = Regime.CONSTRUCTIVE
+            onset = (float(bifurcation[0]), float(bifurcation[1]), f"bifurcation n={n_B}")
+            terms["stroke_left"] = (stroke - s_B) / stroke
+            if limit is not None and abs(limit[0] - v[0]) > s_B:
+                terms["limit_after"] = (abs(limit[0] - v[0]) - s_B) / max(s_B, 1e-12)
+            if n_B < 2:
+                terms["mode"] = 0.0
+                reason = (f"first bifurcation is n={n_B} (not the two-lobe mode) at "
+                          f"dVbar={bifurcation[0]:.3f}")
+            else:
+                reason = (f"the shell leaves axisymmetry in the n={n_B} mode at "
+                          f"dVbar={bifurcation[0]:.3f} without a prior pressure drop")
+        else:
+            regime = Regime.FILM
+            onset = (math.nan, math.nan, "none")
+            if bifurcation_beyond is not None:
+                terms["bifurcation_beyond"] = (bifurcation_beyond - stroke) / stroke
+            if end_margin is not None:
+                terms["end_margin"] = float(end_margin)
+            reason = "no bifurcation and no pressure drop over the stroke"
+    certainty = float(max(0.0, min(terms.values())))
+    return ScreenResult(regime, certainty, certainty < uncertain_margin, float(m_dc), *onset,
+                        reason, terms)
+

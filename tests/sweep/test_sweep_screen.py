@@ -1,0 +1,58 @@
+"""Screen rules (shellgrip.sweep.screen) on hand-made axisymmetric paths."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shellgrip.analysis.regimes import Regime
+from shellgrip.sweep.screen import screen_regime
+
+V = -np.linspace(0, 0.84, 169)  # readings every 0.005 in dVbar
+S = -V
+
+
+def test_bifurcation_n2_is_constructive_with_stroke_certainty():
+    # linear path, n = 2 at dVbar = -0.21: certainty min(drop 1.0, stroke left
+    # (0.84 - 0.21)/0.84 = 0.75) = 0.75
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.21, 210.0, 2))
+    assert r.regime is Regime.CONSTRUCTIVE and r.onset_method == "bifurcation n=2"
+    assert r.certainty == pytest.approx(0.75) and not r.uncertain
+    assert r.metrics()["M_CF"] is None and r.metrics()["regime_name"] == "constructive"
+
+
+def test_late_bifurcation_or_limit_soon_after_is_uncertain():
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.80, 800.0, 2))
+    assert r.certainty == pytest.approx(0.04 / 0.84) and r.uncertain
+    # limit point at 0.33 after bifurcation at 0.30: (0.33 - 0.30)/0.30 = 0.1
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 2), limit=(-0.33, 330.0))
+    assert r.certainty == pytest.approx(0.1) and r.uncertain
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 1))
+    assert r.certainty == 0.0 and r.uncertain
+
+
+def test_drop_before_bifurcation_is_destructive():
+    # snap at dVbar = -0.2 from 200 Pa to 100 Pa, then +500 Pa per unit stroke: on the
+    # 0.01 resampling P(0.20) = 200, P(0.21) = 105, M_DC = 0.475, certainty 0.325/0.15
+    p = np.where(S <= 0.2 + 1e-12, 1000 * S, 100 + 500 * (S - 0.2))
+    r = screen_regime(V, p, bifurcation=(-0.5, 250.0, 2), limit=(-0.2, 200.0))
+    assert r.regime is Regime.DESTRUCTIVE and r.onset_method == "pressure_drop"
+    assert r.M_DC == pytest.approx(0.475)
+    assert r.onset_dVbar == pytest.approx(-0.2) and r.onset_P_Pa == pytest.approx(200)
+    assert r.certainty == pytest.approx(0.325 / 0.15)
+    # the same drop AFTER the bifurcation is not on the physical path: constructive
+    r = screen_regime(V, p, bifurcation=(-0.1, 100.0, 2))
+    assert r.regime is Regime.CONSTRUCTIVE and r.M_DC == 0.0
+
+
+def test_no_bifurcation_is_film_deformation():
+    r = screen_regime(V, 1000 * S)
+    assert r.regime is Regime.FILM and math.isnan(r.onset_dVbar) and r.certainty == 1.0
+    r = screen_regime(V, 1000 * S, bifurcation_beyond=0.9)
+    assert r.certainty == pytest.approx(0.06 / 0.84) and r.uncertain
+    # a mild drop, P(0.40) = 400 -> P(0.41) = 352, 12 % (below 15 %): film, certainty
+    # (0.15 - 0.12)/0.15 = 0.2
+    p = np.where(S <= 0.4 + 1e-12, 1000 * S, 342 + 1000 * (S - 0.4))
+    r = screen_regime(V, p, end_margin=0.9)
+    assert r.regime is Regime.FILM and r.M_DC == pytest.approx(0.12)
+    assert r.certainty == pytest.approx(0.2)
