@@ -23,8 +23,8 @@ def pv():
 
 def test_fixture_curve_has_its_documented_limit_point(pv):
     xb, pb = pv.limit_point
-    assert xb / V_CAV == pytest.approx(0.2, abs=0.003)
-    assert pb == pytest.approx(150.0, rel=1e-3)
+    assert xb / V_CAV == pytest.approx(0.3, abs=0.003)
+    assert pb == pytest.approx(200.0, rel=1e-3)
 
 
 def test_equilibrium_satisfies_boyle(pv):
@@ -40,20 +40,22 @@ def test_equilibrium_satisfies_boyle(pv):
 
 def test_corrected_curves_for_50_100_150_mL_syringes_coincide(pv):
     # SPEC section 7: after the Boyle correction, deflations with different syringe start
-    # volumes coincide - and equal the cavity's own P-V curve
-    s = np.linspace(0, 25 * ML, 200)
+    # volumes coincide - and lie on the cavity's own P-V curve
+    s = np.linspace(0, 25 * ML, 400)
     raw, corrected = [], []
+    grid = np.linspace(1, 20, 60) * ML
     for v_syr in (50 * ML, 100 * ML, 150 * ML):
         tw = DigitalTwin(pv, V_syringe0=v_syr, V_tubes=5 * ML)
         p = np.array([tw.update(0.0, si) for si in s])
         raw.append(p)
         dvc = cavity_volume_change(s, p, tw.V0_sys)
-        corrected.append(np.interp(np.linspace(1, 20, 50) * ML, dvc, p))
-    grid = np.linspace(1, 20, 50) * ML
-    truth = pv.pressure(grid)
-    for c in corrected:
-        assert np.max(np.abs(c - truth)) < 0.05  # Pa: linear interpolation on 200 strokes
-    assert np.max(np.abs(raw[0] - raw[2])) > 2.0  # the raw curves do differ
+        # every corrected sample lies on the cavity curve (exact up to the root tolerance)
+        assert np.max(np.abs(p - pv.pressure(dvc))) < 1e-6
+        corrected.append(np.interp(grid, dvc, p))
+    # and the three corrected curves, resampled on one volume grid, coincide
+    assert np.max(np.ptp(np.array(corrected), axis=0)) < 0.5  # Pa (resampling only)
+    # the raw curves (against syringe stroke) do differ: the correction matters
+    assert np.max(np.abs(raw[0] - raw[2])) > 2.0
 
 
 def _run(pv, obj, z_of_s, V_syr=100 * ML):
@@ -64,29 +66,31 @@ def _run(pv, obj, z_of_s, V_syr=100 * ML):
 
 
 def test_object_signatures_contact_grasp_release(pv):
-    obj = GraspObject(radius=0.015, top_z=0.0, wedge_fraction=0.15)
+    obj = GraspObject(radius=0.015, top_z=0.0, hold_stiffness=2e7, touch_gap=1 * ML)
 
-    def z(i, s):  # press 3 mm into the object from 5 mL on, lift after 25 mL
-        return 0.001 if s < 5 * ML else -0.003
+    def z(i, s):  # press 3 mm into the object from 5 mL on, lift it after 25 mL
+        return 0.001 if s < 5 * ML else (-0.003 if i < 800 else 0.02)
 
     tw, rec = _run(pv, obj, z)
     kinds = [e.kind for e in tw.events]
     assert kinds == ["contact", "buckling", "release"]
     contact, buck, rel = tw.events
-    # contact: at the same cavity volume the suction is below the free curve, by f(x) with
-    # x = dV_cav - V_cap (cap of 3 mm on a 15 mm sphere: pi 9e-6 (0.045 - 0.003) / 3)
+    # contact: at the same cavity volume the suction is f(x) with x = dV_cav - V_cap, below
+    # the free curve (cap of 3 mm on a 15 mm sphere: pi 9e-6 (0.045 - 0.003) / 3 m^3)
     v_cap = np.pi * 9e-6 * 0.042 / 3
-    assert tw.V_press == 0.0  # released at the end
     i_mid = np.searchsorted(rec[:800, 1], 5.5 * ML)
     p_t, dvc = rec[i_mid]
     assert p_t == pytest.approx(float(pv.pressure(dvc - v_cap)), abs=1e-6)
     assert p_t < float(pv.pressure(dvc))
     assert buck.extra["grasped"] is True
-    # held on inflation: wedge props the cavity open -> suction above the free curve
+    # held on inflation (lifted: no cap): suction above the free curve by k_hold (x - x_t)
     i_held = 800 + 100
     p_h, dvc_h = rec[i_held]
-    assert p_h > float(pv.pressure(dvc_h))
-    # after release the state is back on the free curve
+    xt = pv.limit_point[0] + 1 * ML
+    assert p_h == pytest.approx(float(pv.pressure(dvc_h)) + 2e7 * (dvc_h - xt), abs=1e-6)
+    assert p_h > float(pv.pressure(dvc_h)) + 10.0
+    # released where x falls back to the touch point; then on the free curve again
+    assert rel.dV == pytest.approx(xt, abs=0.05 * ML)
     p_e, dvc_e = rec[-5]
     assert p_e == pytest.approx(float(pv.pressure(dvc_e)), abs=1e-6)
 

@@ -230,7 +230,10 @@ class PHDUltra:
         buf = bytearray()
         deadline = time.monotonic() + self.timeout
         while True:
-            chunk = self.transport.read(256)
+            # read what is buffered (at least one byte): a large fixed-size read would wait
+            # for the transport's full timeout on every reply
+            n = getattr(self.transport, "in_waiting", 0) or 0
+            chunk = self.transport.read(n if n > 1 else 1)
             if chunk:
                 buf.extend(b for b in chunk if b not in _FLOW_CONTROL)
                 text = buf.decode("ascii", errors="replace")

@@ -13,25 +13,25 @@ Model (assumptions, also in docs/rig.md):
    linear; beyond its ends it is extended with the end slopes (flagged by
    :attr:`DigitalTwin.extrapolated`).  Inertia and viscoelasticity are neglected (the pump
    takes ~20 s per stroke; the shell's dynamics are ~10 ms).
-3. **Object** (:class:`GraspObject`): a sphere of radius ``r`` whose top is at height
-   ``top_z``.  When the arm lowers the film below ``top_z`` by ``delta``, the object
-   pushes the film in by the volume of the spherical cap, ``V_press = pi delta^2 (3r -
-   delta) / 3`` (the film is assumed to wrap the cap exactly); ``dV_cav = x + V_press``,
-   so the gas is compressed and the suction drops below the object-free reference at the
-   same cavity volume (SPEC section 8, contact).  When the shell buckles (``x`` passes the
-   first local maximum of ``f``, the limit point) while in contact, the object is
-   *grasped*: it moves with the gripper, ``V_press`` is frozen, and the lobes closing on it
-   are propped open by it, modelled as a wedge volume ``V_w = k_w (x - x_b)`` for
-   ``x > x_b`` that the cavity keeps in spite of the elastic deformation:
-   ``dV_cav = x + V_press - V_w``.  At the same cavity volume the suction is then above the
-   reference (SPEC section 8, release metric while held).  On inflation, when ``x`` falls
-   back to ``x_b`` the lobes no longer hold the object: it is released (``V_press = V_w =
-   0``) and the curve returns to the reference.  These object rules are a phenomenological
-   approximation chosen to reproduce the signatures of SPEC section 8, not a contact
-   mechanics computation.
+3. **Object** (:class:`GraspObject`): a sphere of radius ``r`` resting on the table with
+   its top at ``top_z``.  While the table holds it against the film (the film is lowered
+   below ``top_z`` by ``delta``), it pushes the film in by the volume of the spherical cap,
+   ``V_press = pi delta^2 (3r - delta) / 3`` (the film is assumed to wrap the cap); then
+   ``dV_cav = x + V_press``: the gas is compressed and the suction drops below the
+   object-free reference at the same cavity volume (SPEC section 8, contact).  Lifting the
+   gripper takes the table away, so ``V_press`` follows the geometry at all times.  When
+   the shell buckles (``x`` passes the first local maximum of ``f``, the limit point)
+   while in contact, the object is *grasped*: the lobes close on it at ``x_touch = x_b +
+   touch_gap`` and, beyond, deforming them further takes extra suction, a penalty contact
+   stiffness ``P = f(x) + k_hold (x - x_touch)`` for ``x > x_touch``.  At the same cavity
+   volume the suction is then above the reference (SPEC section 8, release metric while
+   held).  On inflation, when ``x`` falls back below ``x_touch`` the lobes leave the
+   object: it is released and the curve is the reference again.  These object rules are
+   a phenomenological approximation chosen to reproduce the signatures of SPEC section 8,
+   not a contact-mechanics computation.
 
-The equilibrium ``g(x) = p_atm V0_sys - (p_atm - f(x)) (V0_sys + s - x - V_press + V_w(x))
-= 0`` is solved on a fine grid of ``x``; the root nearest the previous state is taken, so
+The equilibrium ``g(x) = p_atm V0_sys - (p_atm - P(x)) (V0_sys + s - x - V_press) = 0``
+is solved on a fine grid of ``x``; the root nearest the previous state is taken, so
 a fold of the gas-loaded system (possible for soft cavities and large gas volumes) jumps
 to the other branch as a real snap-through would.
 
@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import brentq
 
 from shellgrip.rig.compressibility import P_ATM
 
@@ -186,22 +187,31 @@ class CavityPV:
         return float(self.dV[i]), float(self.P[i])
 
 
-def illustrative_buckling_curve(V0: float, p_buckle: float = 150.0, xb: float = 0.2,
-                                xm: float = 0.45, x_end: float = 0.9, n: int = 400) -> CavityPV:
-    """A smooth ILLUSTRATIVE P-V curve (not a solver result): a cubic in dVbar with a local
-    maximum ``p_buckle`` (Pa) at ``dVbar = xb`` (the buckling limit point) and a local
-    minimum at ``xm``, ``P = c (x^3 - 1.5 (xb + xm) x^2 + 3 xb xm x)``.
+def illustrative_buckling_curve(V0: float, p_buckle: float = 200.0, xb: float = 0.3,
+                                drop_width: float = 0.02, drop_ratio: float = 0.75,
+                                x_end: float = 1.0, n: int = 500) -> CavityPV:
+    """An ILLUSTRATIVE P-V curve with a buckling snap (not a solver result), in dVbar:
+
+    * pre-buckling, ``P = p_b (x / xb) (1.3 - 0.3 x / xb)`` for ``x <= xb`` (stiffening
+      membrane, still rising at the limit point, as a shell does before it snaps);
+    * the snap under volume control, a linear drop to ``drop_ratio p_b`` over
+      ``drop_width``;
+    * post-buckling, ``P = drop_ratio p_b + 2 p_b (x - x_d)^2`` (plateau, then the lobes
+      stiffen), ``x_d = xb + drop_width``.
 
     Used by tests as a documented closed-form fixture and by the demo when no solver
-    curve is available; every use is labelled with ``source`` =
-    ``"illustrative cubic (not a solver result)"``.
+    curve is available; its ``source`` says ``"illustrative curve (not a solver result)"``.
     """
-    def shape(x):
-        return x**3 - 1.5 * (xb + xm) * x**2 + 3 * xb * xm * x
-
-    c = p_buckle / shape(xb)
-    x = np.linspace(0.0, x_end, n)
-    return CavityPV(x * V0, c * shape(x), V0, "illustrative cubic (not a solver result)")
+    if not (0 < xb < xb + drop_width < x_end):
+        raise ValueError("need 0 < xb < xb + drop_width < x_end")
+    xd = xb + drop_width
+    x = np.unique(np.concatenate([np.linspace(0.0, xb, n // 3), np.linspace(xb, xd, 8),
+                                  np.linspace(xd, x_end, n - n // 3)]))
+    pre = p_buckle * (x / xb) * (1.3 - 0.3 * x / xb)
+    drop = p_buckle * (1.0 - (1.0 - drop_ratio) * (x - xb) / drop_width)
+    post = drop_ratio * p_buckle + 2.0 * p_buckle * (x - xd) ** 2
+    P = np.where(x <= xb, pre, np.where(x <= xd, drop, post))
+    return CavityPV(x * V0, P, V0, "illustrative curve (not a solver result)")
 
 
 @dataclass(frozen=True)
@@ -213,18 +223,22 @@ class GraspObject:
         top_z: height of its top (m) in the frame of the arm's TCP z after subtracting
             ``DigitalTwin.film_offset`` (i.e. the film touches the object when
             ``z_tcp - film_offset == top_z``).
-        wedge_fraction: k_w of the wedge volume V_w = k_w (x - x_b) once grasped (-).
+        hold_stiffness: k_hold (Pa/m^3), extra suction per volume of lobe deformation
+            beyond the touch point while grasped; 1e7 Pa/m^3 = 10 Pa/mL.
+        touch_gap: x_touch - x_b (m^3), the further volume loss between the buckling
+            point and the lobes touching the object (2 mL: after the snap).
     """
 
     radius: float = 0.015
     top_z: float = 0.0
-    wedge_fraction: float = 0.15
+    hold_stiffness: float = 1e7
+    touch_gap: float = 2e-6
 
     def __post_init__(self):
         if not (self.radius > 0):
             raise ValueError(f"object radius must be > 0 m, got {self.radius!r}")
-        if not (0 <= self.wedge_fraction < 1):
-            raise ValueError(f"wedge_fraction must lie in [0, 1), got {self.wedge_fraction!r}")
+        if not (self.hold_stiffness >= 0 and self.touch_gap >= 0):
+            raise ValueError("hold_stiffness and touch_gap must be >= 0")
 
     def cap_volume(self, delta: float) -> float:
         """Volume (m^3) of the spherical cap of height ``delta`` (clipped to [0, 2r])."""
@@ -292,7 +306,7 @@ class DigitalTwin:
         self.dV_cav = 0.0
         self.s = 0.0
         self.V_press = 0.0
-        self.V_wedge = 0.0
+        self.x_touch = math.inf
         self.in_contact = False
         self.grasped = False
         self.released = False
@@ -304,17 +318,25 @@ class DigitalTwin:
         self._s_peak = 0.0  # the largest stroke so far: below it the syringe is inflating
 
     # -- equilibrium ----------------------------------------------------------------------
-    def _wedge(self, x):
-        if not self.grasped or self.released or self.obj is None:
-            return np.zeros_like(x)
-        return self.obj.wedge_fraction * np.maximum(np.asarray(x) - self.x_buckle, 0.0)
+    def _holding(self) -> bool:
+        return self.grasped and not self.released and self.obj is not None
+
+    def total_pressure(self, x):
+        """Suction (Pa) at elastic volume loss x (m^3): the cavity curve plus the hold
+        stiffness while an object is grasped."""
+        p = self.pv.pressure(x)
+        if self._holding():
+            p = p + self.obj.hold_stiffness * np.maximum(np.asarray(x) - self.x_touch, 0.0)
+        return p
 
     def equilibrium(self, s: float, V_press: float, x_prev: float | None = None) -> float:
         """Elastic volume loss x (m^3) that balances the gas for plunger stroke ``s`` and
         object volume ``V_press``; the root nearest ``x_prev`` (default: current x)."""
         g = self._grid
-        gas = self.V0_sys + s - g - V_press + self._wedge(g)
-        r = self.p_atm * self.V0_sys - (self.p_atm - self._fgrid) * gas
+        f = self._fgrid
+        if self._holding():
+            f = f + self.obj.hold_stiffness * np.maximum(g - self.x_touch, 0.0)
+        r = self.p_atm * self.V0_sys - (self.p_atm - f) * (self.V0_sys + s - g - V_press)
         sc = np.flatnonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0)
         if sc.size == 0:
             raise ValueError(f"digital twin: no equilibrium for a stroke of {s * 1e6:.3g} mL "
@@ -323,36 +345,41 @@ class DigitalTwin:
         with np.errstate(invalid="ignore", divide="ignore"):
             roots = np.where(r1 != r0, x0 - r0 * (x1 - x0) / (r1 - r0), x0)
         ref = self.x if x_prev is None else x_prev
-        return float(roots[np.argmin(np.abs(roots - ref))])
+        j = int(np.argmin(np.abs(roots - ref)))
+        if r0[j] == 0.0:
+            return float(x0[j])
+        if r1[j] == 0.0:
+            return float(x1[j])
+
+        def resid(x):  # the exact residual, to polish the grid root
+            return float(self.p_atm * self.V0_sys - (self.p_atm - self.total_pressure(x))
+                         * (self.V0_sys + s - x - V_press))
+
+        return float(brentq(resid, float(x0[j]), float(x1[j]), xtol=1e-16, rtol=1e-13))
 
     def update(self, t: float, s: float, z_tcp: float | None = None) -> float:
         """Advance the state to time ``t`` (s) with plunger stroke ``s`` (m^3) and TCP height
         ``z_tcp`` (m); returns the suction (Pa).  Calls must come in time order."""
         with self._lock:
             self.s = float(s)
-            if self.obj is not None and not self.released:
-                if self.grasped:
-                    pass  # the object moves with the gripper: V_press stays frozen
-                elif z_tcp is not None:
-                    delta = self.obj.top_z - (z_tcp - self.film_offset)
-                    self.V_press = self.obj.cap_volume(delta)
-                    if delta > 0 and not self.in_contact:
-                        self.in_contact = True
-                        x = self.equilibrium(self.s, self.V_press)
-                        self._record("contact", t, x)
-                    elif delta <= 0:
-                        self.in_contact = False
+            if self.obj is not None and z_tcp is not None:
+                delta = self.obj.top_z - (z_tcp - self.film_offset)
+                self.V_press = self.obj.cap_volume(delta)
+                if delta > 0 and not self.in_contact and not self.grasped:
+                    self.in_contact = True
+                    self._record("contact", t, self.equilibrium(self.s, self.V_press))
+                elif delta <= 0:
+                    self.in_contact = False
             x = self.equilibrium(self.s, self.V_press)
             if not self.buckled and x >= self.x_buckle:
                 self.buckled = True
-                if self.in_contact and self.obj is not None and not self.grasped:
+                if self.in_contact and self.obj is not None:
                     self.grasped = True
-                x = self.equilibrium(self.s, self.V_press, x)
+                    self.x_touch = self.x_buckle + self.obj.touch_gap
+                    x = self.equilibrium(self.s, self.V_press, x)
                 self._record("buckling", t, x, grasped=self.grasped)
-            if self.grasped and not self.released and x < self.x_buckle and self.s < self._s_peak:
+            if self._holding() and x < self.x_touch and self.s < self._s_peak:
                 self.released = True
-                self.V_press = 0.0
-                x = self.equilibrium(self.s, 0.0, x)
                 self._record("release", t, x)
             self._s_peak = max(self._s_peak, self.s)
             self._set_state(x)
@@ -363,9 +390,8 @@ class DigitalTwin:
 
     def _set_state(self, x: float) -> None:
         self.x = x
-        self.V_wedge = float(self._wedge(np.asarray(x)))
-        self.dV_cav = x + self.V_press - self.V_wedge
-        self.p = float(self.pv.pressure(x))
+        self.dV_cav = x + self.V_press
+        self.p = float(self.total_pressure(x))
         self.extrapolated = bool(x < self.pv.dV[0] or x > self.pv.dV[-1])
         self.last_p = self.p
 
@@ -393,5 +419,6 @@ class DigitalTwin:
                     "pv_source": self.pv.source, "x_buckle_m3": self.x_buckle,
                     "object": None if self.obj is None else {
                         "radius_m": self.obj.radius, "top_z_m": self.obj.top_z,
-                        "wedge_fraction": self.obj.wedge_fraction},
+                        "hold_stiffness_Pa_per_mL": self.obj.hold_stiffness * 1e-6,
+                        "touch_gap_mL": self.obj.touch_gap * 1e6},
                     "grasped": self.grasped, "released": self.released}

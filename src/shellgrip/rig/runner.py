@@ -1,0 +1,546 @@
+"""The grasp-trial runner: one timed sequence on the rig (or its simulation), recorded.
+
+``run_trial(config)`` executes the ``[[step]]`` sequence of a :class:`TrialConfig`
+(deflate / idle / inflate with synchronised arm moves), reads every pressure sample,
+tracks the syringe volume from the pump's ``status``, applies the compressibility
+correction of SPEC section 7, runs the online detectors of :mod:`shellgrip.sensing` when a
+reference is given, prints key points as they happen, re-renders a live P-V plot, and
+enforces the safety limits.  With ``simulate=True`` the same code runs against the TCP
+simulators coupled through the digital twin (:mod:`shellgrip.rig.simrig`).
+
+Timing and volumes.  All times are on one clock (wall or simulated).  A sample's time is
+its device time (the Arduino's ``micros()``) plus a fixed offset, the smallest observed
+``host time - device time`` during autozero (the read latency floor).  The syringe volume
+at a sample's time is interpolated between the two pump polls around it: the pump moves
+at its set rate from a poll where it was running until the next poll's volume is reached,
+so samples are written once a later poll is known (a lag of one poll interval,
+``[pump].poll``).  Samples are written through :class:`shellgrip.sensing.TrialWriter`
+(flushed and fsynced every second); a crash loses at most that second plus one poll.
+
+Safety.  A pressure outside ``[p_min, p_max]``, a net withdrawn volume above
+``max_deflated``, the trial ``timeout``, any pump error (timeout, stall, bad reply) or
+Ctrl-C stops the pump and the arm, keeps and closes the data file, and ends the trial with
+``aborted`` set to the reason.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from shellgrip.rig.clock import WallClock
+from shellgrip.rig.compressibility import cavity_volume_change
+from shellgrip.rig.config import ML, TrialConfig
+from shellgrip.rig.pump import PHDUltra, PumpError
+from shellgrip.rig.sensor import PressureSensor, SensorCalibration, counts_to_pressure
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """What a trial produced (times in s from the trial start, SI units).
+
+    ``events``: key points detected online; ``ground_truth``: the digital twin's key points
+    (simulation only); ``aborted``: None for a complete sequence, else the reason.
+    """
+
+    path: str
+    n_samples: int
+    aborted: str | None
+    events: tuple = ()
+    ground_truth: dict | None = None
+    sensor_stats: dict = field(default_factory=dict)
+    duration_s: float = 0.0
+    elapsed_wall_s: float = 0.0
+    files: tuple = ()
+    reference: bool = False
+
+    def to_dict(self) -> dict:
+        return {"out": self.path, "n_samples": self.n_samples, "aborted": self.aborted,
+                "complete": self.aborted is None, "reference": self.reference,
+                "events": list(self.events), "ground_truth": self.ground_truth,
+                "sensor_stats": self.sensor_stats, "duration_s": self.duration_s,
+                "elapsed_wall_s": self.elapsed_wall_s, "files": list(self.files)}
+
+
+class PumpTrack:
+    """Net withdrawn syringe volume (m^3) over time from pump polls.
+
+    Each point is (t, net volume, running, signed rate); between a running point and the
+    next point the plunger moves at the rate until the next point's volume is reached.
+    """
+
+    def __init__(self, v0: float = 0.0, t0: float = 0.0):
+        self.t = [t0]
+        self.v = [v0]
+        self.running = [False]
+        self.rate = [0.0]
+
+    def add(self, t: float, v: float, running: bool, rate: float) -> None:
+        if t <= self.t[-1]:
+            t = self.t[-1] + 1e-9
+        self.t.append(t)
+        self.v.append(v)
+        self.running.append(running)
+        self.rate.append(rate)
+
+    @property
+    def t_known(self) -> float:
+        return self.t[-1]
+
+    def volume_at(self, t: float) -> float:
+        i = bisect.bisect_right(self.t, t) - 1
+        if i < 0:
+            return self.v[0]
+        va = self.v[i]
+        if not self.running[i]:
+            return va
+        v = va + self.rate[i] * (t - self.t[i])
+        if i + 1 < len(self.t):
+            vb = self.v[i + 1]
+            v = min(v, vb) if self.rate[i] > 0 else max(v, vb)
+        return v
+
+    def stop_time(self) -> float:
+        """Estimated time the plunger stopped: between the last two points, where the
+        running point's rate reaches the final volume."""
+        if len(self.t) < 2 or not self.running[-2] or self.rate[-2] == 0:
+            return self.t[-1]
+        dt = (self.v[-1] - self.v[-2]) / self.rate[-2]
+        return min(max(self.t[-2] + dt, self.t[-2]), self.t[-1])
+
+
+class _Phases:
+    """Phase intervals [begin, end) of the steps; gaps between steps are idle."""
+
+    def __init__(self):
+        self.begin: list[float] = []
+        self.end: list[float | None] = []
+        self.name: list[str] = []
+
+    def open(self, name: str, t: float) -> None:
+        self.begin.append(t)
+        self.end.append(None)
+        self.name.append(name)
+
+    def close(self, t: float) -> None:
+        self.end[-1] = t
+
+    def at(self, t: float) -> str | None:
+        i = bisect.bisect_right(self.begin, t) - 1
+        if i < 0:
+            return None
+        e = self.end[i]
+        if e is None or t < e:
+            return self.name[i]
+        return "idle"  # between a pump stop and the next step: the plunger is still
+
+
+def _event_dict(e, t_offset: float = 0.0) -> dict:
+    """Normalise a detector event object (dataclass, dict) into a JSON-able dict."""
+    d = e if isinstance(e, dict) else (e.to_dict() if hasattr(e, "to_dict")
+                                       else dict(getattr(e, "__dict__", {})))
+    kind = d.get("type") or d.get("kind") or d.get("name") or type(e).__name__
+    out = {"kind": str(kind)}
+    if "type" in d and d.get("kind"):
+        out["passage_kind"] = d["kind"]
+    t = d.get("t_s", d.get("t"))
+    dv = d.get("dV_m3", d.get("dV"))
+    out["t_s"] = None if t is None else float(t) - t_offset
+    if dv is not None:
+        out["dV_mL"] = float(dv) / ML
+    elif "dV_mL" in d:
+        out["dV_mL"] = float(d["dV_mL"])
+    p = d.get("p_Pa", d.get("p"))
+    if p is not None:
+        out["p_Pa"] = float(p)
+    for k, v in d.items():
+        if k not in out and isinstance(v, (int, float, str, bool)) and k not in (
+                "t", "dV", "p", "dV_m3"):
+            out[k] = v
+    return out
+
+
+class OnlineDetection:
+    """Adapter to the sensing package's streaming detector, fed sample by sample.
+
+    ``None`` detector when the sensing package has no streaming detector (then the trial
+    is recorded without live key points, and says so).
+    """
+
+    def __init__(self, reference_trial: str | None, log=print):
+        self.detector = None
+        self.note = None
+        if reference_trial is None:
+            self.note = "no reference trial: key points are not detected live"
+            return
+        try:
+            from shellgrip.sensing import StreamingDetector  # type: ignore[attr-defined]
+        except ImportError:
+            try:
+                from shellgrip.sensing.streaming import StreamingDetector  # type: ignore
+            except ImportError:
+                self.note = ("shellgrip.sensing has no StreamingDetector in this "
+                             "installation: key points are not detected live")
+                return
+        from shellgrip.sensing.trial import read_trial
+
+        ref = read_trial(reference_trial)
+        try:
+            from shellgrip.sensing.reference import ReferenceCurve
+
+            self.detector = StreamingDetector(ReferenceCurve.from_trial(ref))
+        except (TypeError, ValueError, AttributeError):
+            self.detector = StreamingDetector(ref)
+
+    def update(self, t: float, dV: float, p: float, phase: str) -> list:
+        if self.detector is None:
+            return []
+        return list(self.detector.update(t, dV, p, phase) or [])
+
+    def finish(self) -> list:
+        if self.detector is None:
+            return []
+        for name in ("finish", "flush", "close"):
+            f = getattr(self.detector, name, None)
+            if callable(f):
+                return list(f() or [])
+        return []
+
+
+def _make_arm(cfg: TrialConfig, clock, sim):
+    from shellgrip.rig.arm import ArmLimits, URArm
+
+    limits = ArmLimits(max_speed=cfg.arm.max_speed, max_acceleration=cfg.arm.max_acceleration)
+    if cfg.arm.kind == "none":
+        return sim.arm if sim is not None else None
+    if sim is not None:
+        return sim.arm
+    if cfg.arm.kind == "simulated":
+        from shellgrip.rig.arm import SimulatedArm
+
+        start = cfg.arm.poses.get(cfg.arm.start) if cfg.arm.start else None
+        return SimulatedArm(start or (0, -0.3, 0.2, 0, math.pi, 0), clock, limits)
+    return URArm(cfg.arm.host, limits)
+
+
+def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
+              log=print, progress_s: float = 1.0) -> TrialResult:
+    """Run the trial of ``cfg``; see the module docstring.  Returns a :class:`TrialResult`.
+
+    Args:
+        cfg: the trial configuration.
+        simulate: run against the simulators and the digital twin (no hardware).
+        reference: a reference run (no object in the simulation, no detection).
+        log: line printer for progress and key points.
+        progress_s: wall seconds between progress lines.
+    """
+    from shellgrip.sensing.trial import TrialWriter
+
+    wall0 = time.monotonic()
+    out = Path(cfg.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sim = None
+    if simulate:
+        from shellgrip.rig.simrig import SimulatedRig
+
+        sim = SimulatedRig(cfg, with_object=not reference).start()
+        cfg = sim.config
+        clock = sim.clock
+    else:
+        clock = WallClock()
+    aborted: str | None = None
+    events: list[dict] = []
+    files = [str(out)]
+    pump = sensor = arm = writer = live = None
+    cams = []
+    n_written = 0
+    t_start = math.nan
+    try:
+        pc, sc = cfg.pump, cfg.sensor
+        pump = PHDUltra.open(pc.port, baudrate=pc.baudrate, xonxoff=pc.xonxoff,
+                             address=pc.address, line_ending=pc.line_ending,
+                             timeout=pc.timeout, status_time_scale=pc.status_time_scale)
+        cal = SensorCalibration(supply_V=sc.supply_V, adc_ref_V=sc.adc_ref_V,
+                                gripper_port=sc.gripper_port)
+        sensor = PressureSensor.open(sc.port, baudrate=sc.baudrate, calibration=cal,
+                                     reset_wait_s=sc.reset_wait_s, clock=clock,
+                                     rate_hz=sc.rate_hz)
+        arm = _make_arm(cfg, clock, sim)
+        pump.stop()
+        pump.set_diameter(pc.diameter)
+        pump.set_syringe_volume(pc.syringe_volume)
+        pump.clear_volumes()
+        pump.clear_target_volume()
+        if arm is not None and cfg.arm.start:
+            arm.move_to_pose(cfg.arm.poses[cfg.arm.start], cfg.arm.speed, cfg.arm.acceleration,
+                             wait=True)
+        for cc in cfg.cameras:
+            cams.append(_make_camera(cc, clock, out))
+        # -- autozero at atmosphere and the device -> host clock offset -------------------
+        sensor.start()
+        zero_counts, offsets = [], []
+        first = []
+        wall_first = time.monotonic() + 5.0  # a stream that starts late is waited for
+        while not first and time.monotonic() < wall_first:
+            first = sensor.read()
+        t_end = clock.now() + sc.autozero_s
+        wall_end = time.monotonic() + sc.autozero_s / clock.speedup + 10.0
+        while clock.now() < t_end and time.monotonic() < wall_end:
+            for smp in sensor.read():
+                zero_counts.append(smp.counts)
+                offsets.append(smp.t_host - smp.t_device)
+        if len(zero_counts) < 10:
+            raise OSError(f"the sensor sent {len(zero_counts)} samples during autozero "
+                          f"({sc.autozero_s:g} s) on {sc.port}; check port, baud rate and "
+                          f"firmware (stats {sensor.stats.to_dict()})")
+        zero = float(np.mean(counts_to_pressure(zero_counts, cal)))
+        sensor.calibration = cal = replace(cal, offset_Pa=zero)
+        dev_offset = float(np.min(offsets))
+        log(f"[rig] autozero offset {zero:.1f} Pa from {len(zero_counts)} samples")
+
+        detection = OnlineDetection(None if reference else cfg.reference_trial, log)
+        if detection.note and not reference:
+            log(f"[rig] note: {detection.note}")
+        ref_curve = _reference_curve(cfg.reference_trial) if not reference else None
+        extra_cols = ["syringe_dV_mL", "adc_raw", "seq", "t_device_s"] + [
+            f"frame_{c.stamper.name}" for c in cams]
+        V0 = cfg.system.V0_system
+        meta = {"trial": cfg.name, "source": cfg.source, "simulated": simulate,
+                "reference": reference, "sample_rate_Hz": sc.rate_hz,
+                "sensor_calibration": cal.to_dict(),
+                "system": {"syringe_start_mL": cfg.system.syringe_start / ML,
+                           "tubes_mL": cfg.system.tubes / ML,
+                           "cavity_mL": cfg.system.cavity_volume / ML,
+                           "V0_system_mL": V0 / ML, "p_atm_Pa": cfg.system.p_atm},
+                "steps": [{"action": s.action, "volume_mL": s.volume / ML,
+                           "rate_mL_min": s.rate / ML * 60, "duration_s": s.duration}
+                          for s in cfg.steps],
+                "pump": {"port": pc.port, "address": pc.address,
+                         "diameter_mm": pc.diameter * 1e3},
+                "compressibility_correction": "SPEC section 7, Boyle, V0_system above"}
+        writer = TrialWriter(out, extra_columns=extra_cols, metadata=meta)
+        if cfg.live_plot_s > 0:
+            import matplotlib.backends.backend_agg  # noqa: F401  (import before the clock runs)
+
+            live = LivePlotter(out, cfg, ref_curve)
+            files += [str(live.plot.png), str(live.plot.html)]
+
+        # -- the sequence ------------------------------------------------------------------
+        t_start = clock.now()
+        track = PumpTrack(0.0, t_start)
+        phases = _Phases()
+        pending: deque = deque()
+        net_base = 0.0
+        k = -1
+        step_begin = t_start
+        moves: list[tuple[float, tuple]] = []
+        sign = 0.0
+        next_poll = t_start
+        next_progress = time.monotonic()
+        last_written_t = -math.inf
+        last_p = 0.0
+        pump_running = False
+        done = False
+
+        def begin_step(idx: int, t_now: float):
+            nonlocal step_begin, moves, sign, pump_running
+            st = cfg.steps[idx]
+            step_begin = t_now
+            moves = sorted((t_now + m.at, cfg.arm.poses[m.pose]) for m in st.arm)
+            if st.action == "idle":
+                sign, pump_running = 0.0, False
+                phases.open("idle", t_now)
+                log(f"[rig] t={t_now - t_start:7.2f} s  step {idx + 1}: idle "
+                    f"{st.duration:g} s")
+                return
+            pump.clear_volumes()
+            if st.action == "deflate":
+                pump.set_withdraw_rate(st.rate)
+                sign = 1.0
+            else:
+                pump.set_infuse_rate(st.rate)
+                sign = -1.0
+            pump.set_target_volume(st.volume)
+            ta = clock.now()
+            pump.withdraw() if sign > 0 else pump.infuse()
+            t_cmd = 0.5 * (ta + clock.now())  # the plunger starts when the pump reads the line
+            pump_running = True
+            phases.open(st.action, t_cmd)
+            track.add(t_cmd, net_base, True, sign * st.rate)
+            log(f"[rig] t={t_cmd - t_start:7.2f} s  step {idx + 1}: {st.action} "
+                f"{st.volume / ML:g} mL at {st.rate / ML * 60:g} mL/min")
+
+        def write_known(upto: float):
+            nonlocal n_written, last_written_t, last_p, aborted
+            while pending and pending[0].t_device + dev_offset <= upto:
+                smp = pending.popleft()
+                t = smp.t_device + dev_offset
+                ph = phases.at(t)
+                if ph is None or t <= last_written_t:
+                    continue
+                s_vol = track.volume_at(t)
+                p = float(counts_to_pressure(smp.counts, cal))
+                dvc = float(cavity_volume_change(s_vol, p, V0, cfg.system.p_atm))
+                extra = {"syringe_dV_mL": s_vol / ML, "adc_raw": smp.counts, "seq": smp.seq,
+                         "t_device_s": smp.t_device}
+                for c in cams:
+                    extra[f"frame_{c.stamper.name}"] = c.stamper.index_at(t)
+                writer.write(t - t_start, dvc, p, ph, **extra)
+                n_written += 1
+                last_written_t = t
+                last_p = p
+                if live is not None:
+                    live.plot.add(dvc, p, ph)
+                for e in detection.update(t - t_start, dvc, p, ph):
+                    d = _event_dict(e)
+                    events.append(d)
+                    if live is not None:
+                        live.plot.add_event(d)
+                    log(f"[key point] {d['kind']} at t={d.get('t_s', float('nan')):.2f} s "
+                        f"dV={d.get('dV_mL', float('nan')):.2f} mL "
+                        f"p={d.get('p_Pa', float('nan')):.1f} Pa")
+                if aborted is None and not (cfg.safety.p_min <= p <= cfg.safety.p_max):
+                    aborted = (f"safety: pressure {p:.0f} Pa outside [{cfg.safety.p_min:g}, "
+                               f"{cfg.safety.p_max:g}] Pa at t={t - t_start:.2f} s")
+
+        k = 0
+        begin_step(0, t_start)
+        try:
+            while not done and aborted is None:
+                now = clock.now()
+                pending.extend(sensor.read())
+                # arm moves due now
+                while moves and moves[0][0] <= now:
+                    _, pose = moves.pop(0)
+                    if arm is not None:
+                        arm.move_to_pose(pose, cfg.arm.speed, cfg.arm.acceleration, wait=False)
+                if now >= next_poll:
+                    next_poll = now + cfg.pump.poll_s
+                    ta = clock.now()
+                    stp = pump.status()
+                    tb = clock.now()
+                    tp = 0.5 * (ta + tb)
+                    st = cfg.steps[k]
+                    if st.action == "idle":
+                        track.add(tp, net_base, False, 0.0)
+                        if tp >= step_begin + st.duration:
+                            phases.close(step_begin + st.duration)
+                            k += 1
+                    else:
+                        net = net_base + sign * stp.volume
+                        track.add(tp, net, stp.running, sign * st.rate)
+                        if not stp.running:
+                            phases.close(track.stop_time())
+                            net_base = net
+                            pump_running = False
+                            k += 1
+                    if net_base + (sign * stp.volume if pump_running else 0.0) > \
+                            cfg.safety.max_deflated:
+                        aborted = (f"safety: net deflated volume above "
+                                   f"{cfg.safety.max_deflated / ML:g} mL")
+                    if aborted is None and k < len(cfg.steps) and phases.end[-1] is not None:
+                        begin_step(k, clock.now())
+                    elif k >= len(cfg.steps):
+                        done = True
+                write_known(track.t_known)
+                if aborted is None and now - t_start > cfg.safety.timeout:
+                    aborted = f"safety: trial timeout {cfg.safety.timeout:g} s"
+                if time.monotonic() >= next_progress:
+                    next_progress = time.monotonic() + progress_s
+                    log(f"[rig] t={now - t_start:7.2f} s  phase={phases.at(now) or '-'}  "
+                        f"syringe={track.volume_at(track.t_known) / ML:6.2f} mL  "
+                        f"p={last_p:7.1f} Pa  samples={n_written}")
+                    writer.sync()
+                if live is not None:
+                    live.plot.maybe_render()
+        except PumpError as exc:
+            aborted = f"pump: {exc}"
+        except KeyboardInterrupt:
+            aborted = "interrupted (Ctrl-C)"
+        if aborted is not None:
+            log(f"[rig] STOPPING: {aborted}")
+            pump.safe_stop()
+            if arm is not None:
+                arm.stop()
+            t_now = clock.now()
+            if track.running[-1]:
+                track.add(t_now, track.volume_at(t_now), False, 0.0)
+            if phases.end and phases.end[-1] is None:
+                phases.close(t_now)
+        pending.extend(sensor.read())
+        write_known(track.t_known)
+        for e in detection.finish():
+            d = _event_dict(e)
+            events.append(d)
+            log(f"[key point] {d['kind']} (final) at t={d.get('t_s', float('nan')):.2f} s")
+    finally:
+        truth = None
+        if pump is not None:
+            pump.safe_stop()
+        if arm is not None:
+            arm.stop()
+        for c in cams:
+            c.stop()
+            files.append(str(c.stamper.write_csv(out.with_name(
+                f"{out.stem}_frames_{c.stamper.name}.csv"))))
+        stats = sensor.stats.to_dict() if sensor is not None else {}
+        if sensor is not None:
+            sensor.close()
+        if pump is not None:
+            pump.close()
+        if sim is not None:
+            truth = sim.ground_truth(t_start)
+            sim.stop()
+        if writer is not None:
+            writer.metadata.update({"aborted": aborted, "events": events,
+                                    "sensor_stats": stats, "ground_truth": truth})
+            writer.close()
+        if live is not None:
+            if truth is not None:
+                live.plot.truth = truth["events"]
+            live.plot.render()
+    result = TrialResult(str(out), n_written, aborted, tuple(events), truth, stats,
+                         float(last_written_t - t_start) if n_written else 0.0,
+                         time.monotonic() - wall0, tuple(files), reference)
+    return result
+
+
+def _make_camera(cc, clock, out: Path):
+    from shellgrip.rig.camera import OpenCVCamera, SimulatedCamera
+
+    if cc.kind == "simulated":
+        return SimulatedCamera(cc.name, cc.fps, clock).start()
+    src = int(cc.source) if cc.source.isdigit() else cc.source
+    return OpenCVCamera(src, cc.name, clock, out.with_name(f"{out.stem}_{cc.name}")).start()
+
+
+def _reference_curve(path: str | None):
+    if not path:
+        return None
+    from shellgrip.sensing.trial import read_trial
+
+    tr = read_trial(path)
+    return tr.dV, tr.p
+
+
+class LivePlotter:
+    """The live plot files of a trial: ``<out>_live.png`` and ``<out>_live.html``."""
+
+    def __init__(self, out: Path, cfg: TrialConfig, ref):
+        from shellgrip.rig.liveplot import LivePlot
+
+        self.plot = LivePlot(out.with_name(out.stem + "_live.png"), cfg.live_plot_s,
+                             title=cfg.name, reference=ref)
+
+
+def write_result_json(result: TrialResult, path) -> Path:
+    path = Path(path)
+    path.write_text(json.dumps(result.to_dict(), indent=2, default=str) + "\n")
+    return path
