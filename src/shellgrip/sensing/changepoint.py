@@ -21,12 +21,16 @@ index c means sample c is the first of a new segment.
 feeds everything), and also answers the streaming question "which first change is already
 certain?": every future optimal partition's last change lies in the pruned candidate set
 (plus the newest ``min_size`` samples), and each candidate's own optimal partition is
-fixed, so once all candidates share the same first change that change is final.  The
+fixed, so once all candidates share the same first change that change is final
+(:meth:`OptimalPartition.certain_first_change`), and while they disagree the final first
+change lies within their range (:meth:`OptimalPartition.first_change_bounds`).  The
 work per sample is O(number of surviving candidates): O(1) when changes are frequent,
 O(n) within one long homogeneous segment.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -117,6 +121,25 @@ class OptimalPartition:
             self._step(t)
         self.n = n0 + m
 
+    def push(self, y: float, x: float = 0.0) -> None:
+        """Append one sample (floats; x is the regressor, ignored by 'mean').  Same result
+        as :meth:`extend` with one-element arrays, faster."""
+        if not (math.isfinite(y) and math.isfinite(x)):
+            raise ValueError("change-point data must be finite (got NaN or inf)")
+        if self._shift is None:
+            self._shift = (float(x), float(y))
+        if self.cost == "mean":
+            x = self._shift[0]
+        xs = x - self._shift[0]
+        ys = y - self._shift[1]
+        n = self.n
+        self._grow(n + 1)
+        col = self._S[:, n]
+        self._S[:, n + 1] = (col[0] + xs, col[1] + ys, col[2] + xs * xs, col[3] + xs * ys,
+                             col[4] + ys * ys)
+        self.n = n + 1
+        self._step(n + 1)
+
     def segment_cost(self, s, t: int) -> np.ndarray:
         """Cost of segments [s, t) for an array of starts s (samples already fed)."""
         s = np.asarray(s, dtype=np.int64)
@@ -189,27 +212,31 @@ class OptimalPartition:
             tot += float(self.segment_cost(np.array([a]), b)[0]) + self.penalty
         return tot
 
-    def certain_first_change(self) -> int | None:
-        """The first change of every future optimal partition, if that is already decided.
+    def first_change_bounds(self) -> tuple[int, int] | None:
+        """Range (lo, hi) in which the first change of every future optimal partition lies,
+        or None while "no change at all before the newest samples" is still possible.
 
-        Returns None while some admissible candidate still allows a different first change
-        (including none at all).
+        Every future optimal partition passes through a surviving candidate or one of the
+        newest min_size samples, whose own optimal partitions are already fixed; so its
+        first change is one of theirs.  A point whose partition has no change yet counts
+        as its own first change.
         """
         n = self.n
         if n < self.min_size:
             return None
         cand = self._cand
         if cand.size and cand[0] == 0:
-            return None  # "no change before the newest samples" is still possible
-        recent = np.arange(max(n - self.min_size + 1, self.min_size), n + 1)
-        pts = np.concatenate((cand, recent))
-        firsts = self._first[pts]
-        # a point whose own partition has no change yet (first == itself) is itself a
-        # would-be first change
-        f0 = int(firsts[0])
-        if f0 >= n - self.min_size + 1 or not np.all(firsts == f0):
             return None
-        return f0
+        recent = np.arange(max(n - self.min_size + 1, self.min_size), n + 1)
+        firsts = self._first[np.concatenate((cand, recent))]
+        return int(firsts.min()), int(firsts.max())
+
+    def certain_first_change(self) -> int | None:
+        """The first change of every future optimal partition, if already decided."""
+        b = self.first_change_bounds()
+        if b is None or b[0] != b[1] or b[0] >= self.n - self.min_size + 1:
+            return None
+        return b[0]
 
 
 def optimal_partition(y, penalty: float, cost: str = "linear", x=None,
