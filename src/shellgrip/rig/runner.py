@@ -146,10 +146,13 @@ def _event_dict(e, t_offset: float = 0.0) -> dict:
     """Normalise a detector event object (dataclass, dict) into a JSON-able dict."""
     d = e if isinstance(e, dict) else (e.to_dict() if hasattr(e, "to_dict")
                                        else dict(getattr(e, "__dict__", {})))
-    kind = d.get("type") or d.get("kind") or d.get("name") or type(e).__name__
+    kind = getattr(e, "type", None) or d.get("type") or d.get("kind") or type(e).__name__
     out = {"kind": str(kind)}
-    if "type" in d and d.get("kind"):
-        out["passage_kind"] = d["kind"]
+    sub = getattr(e, "kind", None) if hasattr(e, "type") else None
+    if sub:
+        out["passage_kind"] = sub  # sensing's passage events: 'insertion' / 'removal'
+    if getattr(e, "dV_m3", None) is not None and "dV_m3" not in d:
+        d = dict(d, dV_m3=e.dV_m3)
     t = d.get("t_s", d.get("t"))
     dv = d.get("dV_m3", d.get("dV"))
     out["t_s"] = None if t is None else float(t) - t_offset
@@ -258,7 +261,7 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
     aborted: str | None = None
     events: list[dict] = []
     files = [str(out)]
-    pump = sensor = arm = writer = live = None
+    pump = sensor = arm = writer = live = detection = None
     cams = []
     n_written = 0
     t_start = math.nan
@@ -346,6 +349,7 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
         next_progress = time.monotonic()
         last_written_t = -math.inf
         last_p = 0.0
+        t_final = math.inf
         pump_running = False
         done = False
 
@@ -378,13 +382,13 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                 f"{st.volume / ML:g} mL at {st.rate / ML * 60:g} mL/min")
 
         def write_known(upto: float):
-            nonlocal n_written, last_written_t, last_p, aborted
+            nonlocal n_written, last_written_t, last_p, aborted, t_final
             while pending and pending[0].t_device + dev_offset <= upto:
                 smp = pending.popleft()
                 t = smp.t_device + dev_offset
                 ph = phases.at(t)
-                if ph is None or t <= last_written_t:
-                    continue
+                if ph is None or t <= last_written_t or t >= t_final:
+                    continue  # before the first step, repeated, or after the last step
                 s_vol = track.volume_at(t)
                 p = float(counts_to_pressure(smp.counts, cal))
                 dvc = float(cavity_volume_change(s_vol, p, V0, cfg.system.p_atm))
@@ -449,6 +453,7 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                         begin_step(k, clock.now())
                     elif k >= len(cfg.steps):
                         done = True
+                        t_final = phases.end[-1]  # the trial ends with its last step
                 write_known(track.t_known)
                 if aborted is None and now - t_start > cfg.safety.timeout:
                     aborted = f"safety: trial timeout {cfg.safety.timeout:g} s"
@@ -498,6 +503,9 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
         if sim is not None:
             truth = sim.ground_truth(t_start)
             sim.stop()
+        if writer is not None and not reference and cfg.reference_trial and \
+                detection is not None and detection.detector is None and n_written > 0:
+            events.extend(_offline_events(writer, cfg.reference_trial, log))
         if writer is not None:
             writer.metadata.update({"aborted": aborted, "events": events,
                                     "sensor_stats": stats, "ground_truth": truth})
@@ -510,6 +518,31 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                          float(last_written_t - t_start) if n_written else 0.0,
                          time.monotonic() - wall0, tuple(files), reference)
     return result
+
+
+def _offline_events(writer, reference_trial: str, log) -> list[dict]:
+    """Without a streaming detector, run the offline detectors on the recorded file at
+    the end (events flagged ``"online": False``); never fails the trial."""
+    from shellgrip.sensing.trial import read_trial
+
+    try:
+        from shellgrip.sensing.detectors import detect
+    except ImportError:
+        return []
+    try:
+        writer.sync()
+        det = detect(read_trial(writer.path, with_sidecar=False), read_trial(reference_trial))
+    except (ValueError, OSError) as exc:
+        log(f"[rig] offline detection failed: {exc}")
+        return []
+    out = []
+    for e in det.events:
+        d = _event_dict(e)
+        d["online"] = False
+        out.append(d)
+        log(f"[key point] {d['kind']} (offline) at t={d.get('t_s', float('nan')):.2f} s "
+            f"dV={d.get('dV_mL', float('nan')):.2f} mL p={d.get('p_Pa', float('nan')):.1f} Pa")
+    return out
 
 
 def _make_camera(cc, clock, out: Path):

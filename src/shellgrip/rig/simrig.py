@@ -59,9 +59,11 @@ class SimulatedRig:
         cfg: the trial configuration (its ``[simulate]`` section sets the simulation).
         with_object: False for a reference run (no object under the gripper).
         pv: override the cavity curve.
+        pump_port, sensor_port: TCP ports (0: ephemeral).
     """
 
-    def __init__(self, cfg: TrialConfig, with_object: bool = True, pv: CavityPV | None = None):
+    def __init__(self, cfg: TrialConfig, with_object: bool = True, pv: CavityPV | None = None,
+                 pump_port: int = 0, sensor_port: int = 0):
         s = cfg.simulate
         self.clock = SimClock(s.speedup)
         self.pv = pv or cavity_curve(cfg)
@@ -83,12 +85,13 @@ class SimulatedRig:
         self.pump_model.pressure_source = lambda: self.twin.last_p
         cal = SensorCalibration(cfg.sensor.supply_V, cfg.sensor.adc_ref_V,
                                 cfg.sensor.gripper_port)
-        self.pump_server = PumpSimulator(self.pump_model)
+        self.pump_server = PumpSimulator(self.pump_model, port=pump_port)
         self.sensor_server = SensorSimulator(self.twin.update_now, self.clock,
                                              rate_hz=cfg.sensor.rate_hz, noise_Pa=s.noise_Pa,
                                              offset_Pa=s.offset_Pa, calibration=cal,
                                              garbage_prob=s.garbage_prob,
-                                             drop_prob=s.drop_prob, seed=s.seed)
+                                             drop_prob=s.drop_prob, seed=s.seed,
+                                             port=sensor_port)
         self._cfg = cfg
         self.config = cfg
         self._stop = threading.Event()

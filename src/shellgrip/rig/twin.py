@@ -189,11 +189,13 @@ class CavityPV:
 
 def illustrative_buckling_curve(V0: float, p_buckle: float = 200.0, xb: float = 0.3,
                                 drop_width: float = 0.02, drop_ratio: float = 0.75,
-                                x_end: float = 1.0, n: int = 500) -> CavityPV:
+                                x_end: float = 1.0, prebuckling_curvature: float = 0.0,
+                                n: int = 500) -> CavityPV:
     """An ILLUSTRATIVE P-V curve with a buckling snap (not a solver result), in dVbar:
 
-    * pre-buckling, ``P = p_b (x / xb) (1.3 - 0.3 x / xb)`` for ``x <= xb`` (stiffening
-      membrane, still rising at the limit point, as a shell does before it snaps);
+    * pre-buckling, ``P = p_b (x / xb) (1 + c (1 - x / xb))`` for ``x <= xb`` with
+      ``c = prebuckling_curvature`` (0: linear), still rising at the limit point, as a
+      shell does before it snaps;
     * the snap under volume control, a linear drop to ``drop_ratio p_b`` over
       ``drop_width``;
     * post-buckling, ``P = drop_ratio p_b + 2 p_b (x - x_d)^2`` (plateau, then the lobes
@@ -207,7 +209,7 @@ def illustrative_buckling_curve(V0: float, p_buckle: float = 200.0, xb: float = 
     xd = xb + drop_width
     x = np.unique(np.concatenate([np.linspace(0.0, xb, n // 3), np.linspace(xb, xd, 8),
                                   np.linspace(xd, x_end, n - n // 3)]))
-    pre = p_buckle * (x / xb) * (1.3 - 0.3 * x / xb)
+    pre = p_buckle * (x / xb) * (1.0 + prebuckling_curvature * (1.0 - x / xb))
     drop = p_buckle * (1.0 - (1.0 - drop_ratio) * (x - xb) / drop_width)
     post = drop_ratio * p_buckle + 2.0 * p_buckle * (x - xd) ** 2
     P = np.where(x <= xb, pre, np.where(x <= xd, drop, post))

@@ -1,0 +1,138 @@
+"""Simulated grasp trials end to end through the real drivers and real sockets.
+
+``shellgrip rig run --simulate`` drives the PHD Ultra simulator and reads the sensor
+simulator, both coupled through the digital twin; the detected key points are compared
+with the twin's ground truth.  The cavity curve is the documented illustrative fixture
+(:func:`shellgrip.rig.twin.illustrative_buckling_curve`), not a solver result.
+"""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from shellgrip.cli import app
+from shellgrip.rig.config import load_config
+from shellgrip.rig.runner import PumpTrack, run_trial
+from shellgrip.sensing.trial import read_trial
+
+runner = CliRunner()
+
+
+def _run_cli(*args):
+    res = runner.invoke(app, ["rig", "run", *map(str, args), "--json"])
+    # stdout carries exactly one JSON object (progress goes to stderr)
+    start = res.stdout.index("{")
+    return res, json.loads(res.stdout[start:])
+
+
+@pytest.fixture(scope="module")
+def reference_and_trial(tmp_path_factory):
+    d = tmp_path_factory.mktemp("grasp")
+    from .conftest import trial_toml
+
+    ref_toml = d / "ref.toml"
+    ref_toml.write_text(trial_toml(out="ref.csv"))
+    r1, ref = _run_cli(ref_toml, "--simulate", "--reference")
+    assert r1.exit_code == 0, r1.output
+    obj_toml = d / "obj.toml"
+    obj_toml.write_text(trial_toml(out="obj.csv", reference_trial="ref.csv"))
+    r2, res = _run_cli(obj_toml, "--simulate")
+    assert r2.exit_code == 0, r2.output
+    return d, ref, res
+
+
+def test_reference_run_records_the_whole_sequence(reference_and_trial):
+    d, ref, _ = reference_and_trial
+    assert ref["complete"] and ref["reference"]
+    tr = read_trial(d / "ref.csv")
+    # 20 mL at 70 mL/min twice + 2 s idle = 36.3 s of trial time at 200 Hz
+    assert tr.t[-1] == pytest.approx(2 * 20 / 70 * 60 + 2, abs=1.0)
+    assert len(tr) == pytest.approx(200 * tr.t[-1], rel=0.03)
+    assert [s[0] for s in tr.segments()] == ["deflate", "idle", "inflate"]
+    syr = tr.extra["syringe_dV_mL"]
+    assert syr.max() == pytest.approx(20.0, abs=1e-6)  # the pump's own target volume
+    assert syr[-1] == pytest.approx(0.0, abs=0.05)
+    assert {"adc_raw", "seq", "t_device_s"} <= set(tr.extra)
+    # the compressibility-corrected curve lies on the twin's cavity curve: residual is
+    # sensor noise (2 Pa) and quantisation (4.9 Pa counts) only
+    from shellgrip.rig.twin import illustrative_buckling_curve
+
+    pv = illustrative_buckling_curve(ref["ground_truth"]["V_cavity_m3"])
+    res = tr.p - pv.pressure(tr.dV)
+    assert abs(np.mean(res)) < 1.0 and np.std(res) < 4.0
+    assert tr.metadata["ground_truth"]["events"][0]["kind"] == "buckling"
+
+
+def test_detected_key_points_match_the_twin_ground_truth(reference_and_trial):
+    d, _, res = reference_and_trial
+    truth = {e["kind"]: e for e in res["ground_truth"]["events"]}
+    assert set(truth) == {"contact", "buckling", "release"}
+    found = {}
+    for e in res["events"]:
+        found.setdefault(e["kind"], e)
+    # contact is declared when the smoothed metric passes 3 % of the mean reference
+    # suction: after the first touch, within ~1 s of indentation at 3 mm/s
+    assert 0.0 <= found["contact"]["t_s"] - truth["contact"]["t_s"] < 1.2
+    # buckling: the snap of the P-V curve
+    assert abs(found["buckling"]["t_s"] - truth["buckling"]["t_s"]) < 0.4
+    assert abs(found["buckling"]["dV_mL"] - truth["buckling"]["dV_mL"]) < 0.4
+    # release: the metric falls below 3 % shortly before the lobes leave the object
+    assert -1.2 < found["release"]["t_s"] - truth["release"]["t_s"] < 0.4
+
+
+def test_live_plot_and_frames_files_exist(reference_and_trial):
+    d, _, res = reference_and_trial
+    png = d / "obj_live.png"
+    assert png.stat().st_size > 10000
+    assert "obj_live.png" in (d / "obj_live.html").read_text()
+
+
+def test_safety_pressure_limit_stops_pump_and_keeps_data(make_trial, tmp_path):
+    p = make_trial(out="safe.csv", safety='p_max = "120Pa"', speedup=8.0)
+    res, d = _run_cli(p, "--simulate", "--reference")
+    assert res.exit_code == 3
+    assert "pressure" in d["aborted"] and not d["complete"]
+    tr = read_trial(tmp_path / "safe.csv")
+    assert tr.p.max() > 120.0 and tr.p.max() < 160.0  # stopped promptly
+    assert tr.metadata["aborted"] == d["aborted"]
+    # the pump stopped: the syringe volume stops growing at the end
+    syr = tr.extra["syringe_dV_mL"]
+    assert syr[-1] < 20.0 and np.ptp(syr[-20:]) < 0.2
+
+
+def test_pump_track_interpolates_between_polls():
+    tr = PumpTrack(0.0, 0.0)
+    q = 70e-6 / 60
+    tr.add(0.0, 0.0, True, q)
+    tr.add(1.0, q, True, q)
+    tr.add(2.0, 1.5 * q, False, q)  # stopped at 1.5 s (target) before the poll at 2 s
+    assert tr.volume_at(0.5) == pytest.approx(0.5 * q)
+    assert tr.volume_at(1.9) == pytest.approx(1.5 * q)
+    assert tr.stop_time() == pytest.approx(1.5)
+    assert tr.volume_at(5.0) == pytest.approx(1.5 * q)
+
+
+def test_run_trial_api_with_cameras(make_trial, tmp_path):
+    p = make_trial(out="cam.csv", speedup=8.0, steps="""
+        [[step]]
+        action = "deflate"
+        volume = "5mL"
+        rate = "70mL/min"
+    """, extra="""
+        [[camera]]
+        name = "front"
+        kind = "simulated"
+        fps = "30Hz"
+    """)
+    cfg = load_config(p)
+    res = run_trial(cfg, simulate=True, reference=True, log=lambda s: None)
+    assert res.aborted is None
+    tr = read_trial(res.path)
+    frame = tr.extra["frame_front"]
+    assert np.all(np.diff(frame) >= 0)
+    # 30 frames per second of trial time
+    rate = (frame[-1] - frame[0]) / (tr.t[-1] - tr.t[0])
+    assert rate == pytest.approx(30.0, rel=0.05)
+    assert (tmp_path / "cam_frames_front.csv").exists()
