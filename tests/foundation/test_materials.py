@@ -58,7 +58,7 @@ def test_zero_stress_in_reference_state_3d(mat):
 
 @pytest.mark.parametrize("mat", ALL)
 def test_zero_stress_in_reference_state_thin(mat):
-    grad = jax.grad(lambda c: plane_stress_energy_C2(mat, c))(jnp.eye(2))
+    grad = jax.jit(jax.grad(lambda c: plane_stress_energy_C2(mat, c)))(jnp.eye(2))
     assert np.allclose(grad, 0.0, atol=1e-9 * mat.G)
     assert float(plane_stress_energy_C2(mat, jnp.eye(2))) == pytest.approx(0.0, abs=1e-9 * mat.G)
 
@@ -77,7 +77,7 @@ def test_small_strain_limit_3d_gives_lame_constants(nu):
 @pytest.mark.parametrize("mat", ALL)
 def test_small_strain_limit_thin_gives_plane_stress_moduli(mat):
     # w = 1/2 eps:Q:eps with C2 = I + 2 eps, Q11 = E/(1-nu^2), Q12 = nu E/(1-nu^2)
-    H = np.asarray(jax.hessian(lambda c: plane_stress_energy_C2(mat, c))(jnp.eye(2)))
+    H = np.asarray(jax.jit(jax.hessian(lambda c: plane_stress_energy_C2(mat, c)))(jnp.eye(2)))
     E, nu = mat.E, mat.nu
     Q11, Q12 = E / (1 - nu**2), nu * E / (1 - nu**2)
     assert 4 * H[0, 0, 0, 0] == pytest.approx(Q11, rel=1e-7)
@@ -209,12 +209,14 @@ def test_gradients_and_hessians_against_finite_differences(mat):
     rng = np.random.default_rng(3)
     A = np.eye(2) + 0.2 * rng.standard_normal((2, 2))
     C2 = A.T @ A
-    f = lambda c: float(plane_stress_energy_C2(mat, jnp.asarray(c)))  # noqa: E731
-    g_ad = np.asarray(jax.grad(lambda c: plane_stress_energy_C2(mat, c))(jnp.asarray(C2)))
+    w = jax.jit(lambda c: plane_stress_energy_C2(mat, c))
+    grad = jax.jit(jax.grad(lambda c: plane_stress_energy_C2(mat, c)))
+    f = lambda c: float(w(jnp.asarray(c)))  # noqa: E731
+    g_ad = np.asarray(grad(jnp.asarray(C2)))
     assert np.allclose(g_ad, _fd_grad(f, C2), rtol=1e-6, atol=1e-6 * mat.G)
-    H_ad = np.asarray(jax.hessian(lambda c: plane_stress_energy_C2(mat, c))(jnp.asarray(C2)))
-    gfun = lambda c: np.asarray(jax.grad(lambda q: plane_stress_energy_C2(mat, q))(  # noqa: E731
-        jnp.asarray(c)))
+    H_ad = np.asarray(jax.jit(jax.hessian(lambda c: plane_stress_energy_C2(mat, c)))(
+        jnp.asarray(C2)))
+    gfun = lambda c: np.asarray(grad(jnp.asarray(c)))  # noqa: E731
     H_fd = np.zeros((2, 2, 2, 2))
     for idx in np.ndindex(2, 2):
         e = np.zeros((2, 2))

@@ -8,6 +8,8 @@ constitutive part only: the hydrostatic pressure is fixed by boundary conditions
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
@@ -26,18 +28,25 @@ def energy_C(material, C):
     return material.energy(I1, J)
 
 
+@functools.lru_cache(maxsize=64)
+def _derivatives(material):
+    """JIT-compiled dW/dC and d2W/dCdC of one material (materials are hashable values)."""
+    w = functools.partial(energy_C, material)
+    return jax.jit(jax.grad(w)), jax.jit(jax.hessian(w))
+
+
 def pk2_stress(material, C):
     """Second Piola-Kirchhoff stress S = 2 dW/dC, (3, 3) in Pa."""
     ensure_x64()
     C = jnp.asarray(C, dtype=jnp.float64)
-    return 2.0 * jax.grad(lambda c: energy_C(material, c))(C)
+    return 2.0 * _derivatives(material)[0](C)
 
 
 def tangent_C(material, C):
     """Material tangent 4 d^2W/dC dC, (3, 3, 3, 3) in Pa."""
     ensure_x64()
     C = jnp.asarray(C, dtype=jnp.float64)
-    return 4.0 * jax.hessian(lambda c: energy_C(material, c))(C)
+    return 4.0 * _derivatives(material)[1](C)
 
 
 def cauchy_stress(material, F, free_direction: int | None = None):
