@@ -182,8 +182,10 @@ def register(app: typer.Typer) -> None:
                 for smp, pv in zip(samples, p, strict=True):
                     w.writerow([repr(smp.t_device - t0), smp.seq, smp.counts, repr(float(pv))])
         t = np.array([x.t_device for x in samples])
+        seq = np.array([x.seq for x in samples])
+        # the device's rate: sequence numbers per second (lost lines do not bias it)
         res = {"n_samples": len(samples),
-               "rate_Hz": float((len(t) - 1) / (t[-1] - t[0])) if len(t) > 1 else None,
+               "rate_Hz": float((seq[-1] - seq[0]) / (t[-1] - t[0])) if len(t) > 1 else None,
                "p_mean_Pa": float(np.mean(p)) if len(p) else None,
                "p_std_Pa": float(np.std(p)) if len(p) else None,
                "p_min_Pa": float(np.min(p)) if len(p) else None,
