@@ -122,12 +122,20 @@ def step_payload(out: Path) -> dict:
             "synthetic": True, "files": [str(png), str(folder)]}
 
 
+def step_sensing(out: Path) -> dict:
+    """Key-point detection on a SYNTHETIC grasp trial, annotated plot (SPEC section 8)."""
+    from shellgrip.sensing.demo import demo_step
+
+    return demo_step(out)
+
+
 #: (name, function) in run order; later capabilities append their steps here
 STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("theory", step_theory),
     ("coating", step_coating),
     ("compressibility", step_compressibility),
     ("payload", step_payload),
+    ("sensing", step_sensing),
 ]
 
 

@@ -16,7 +16,7 @@ buckling, or :class:`TabulatedPV`, a curve from a solver given as dVbar and P), 
   past the release volume);
 * passages through an opening during the first idle: an insertion spike (deeper) and a
   removal spike (shallower), Gaussian in time (ground truth: spike centres, amplitudes);
-* sensor: gain error, Gaussian noise, and the MPXV5004DP on a 10-bit Arduino ADC
+* sensor: run-to-run gain variation, Gaussian noise, and the MPXV5004DP on a 10-bit Arduino ADC
   (one count = 5000/1024 = 4.88 Pa, autozeroed, clipped to the ADC range); the volume is
   the Boyle-corrected cavity volume computed from the *measured* pressure, so pressure noise
   also enters the volume (SPEC section 7).
@@ -159,7 +159,9 @@ class SyntheticConfig:
     idle_hold_s: float = 6.0
     idle_end_s: float = 2.0
     noise_Pa: float = 2.0
-    gain_error_std: float = 0.005
+    #: run-to-run gain variation of the sensor; its fixed calibration error (datasheet
+    #: 1.5-2.5 %) is common to the reference and the trial and cancels in the metrics
+    gain_error_std: float = 0.002
     adc: bool = True
     system_volume: float = (100.0 + 5.0 + 32.7) * ML  #: syringe + tubes + cavity, for Boyle
     with_object: bool = True
