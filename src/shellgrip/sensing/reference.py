@@ -21,21 +21,28 @@ from shellgrip.sensing.signal import LinearInterpolator
 from shellgrip.sensing.trial import Trial
 
 
-def monotone_table(dV, p) -> tuple[np.ndarray, np.ndarray]:
-    """Sort (dV, p) by volume and average the pressures of equal volumes.
+def monotone_table(dV, p, rel_tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+    """Sort (dV, p) by volume and average the pressures of (nearly) equal volumes.
 
     Returns (xp, fp), strictly increasing xp.  Noise on the compressibility-corrected
     volume makes a recorded volume axis slightly non-monotone; sorting keeps every sample
-    (the interpolation then averages neighbours locally) and loses nothing.
+    (the interpolation then averages neighbours locally) and loses nothing.  Volumes closer
+    than rel_tol x the volume span are merged (their mean volume and pressure), so the
+    interpolation slopes stay finite.
     """
     dV = np.asarray(dV, dtype=float)
     p = np.asarray(p, dtype=float)
     order = np.argsort(dV, kind="stable")
     x, y = dV[order], p[order]
-    xu, inv, counts = np.unique(x, return_inverse=True, return_counts=True)
-    if xu.size == x.size:
+    if x.size < 2:
         return x, y
-    return xu, np.bincount(inv, weights=y) / counts
+    tol = rel_tol * (x[-1] - x[0])
+    new_group = np.concatenate(([True], np.diff(x) > tol))
+    if new_group.all():
+        return x, y
+    g = np.cumsum(new_group) - 1
+    counts = np.bincount(g)
+    return np.bincount(g, weights=x) / counts, np.bincount(g, weights=y) / counts
 
 
 def _volume_mean(xp: np.ndarray, fp: np.ndarray) -> float:
