@@ -1,0 +1,50 @@
+"""JIT plumbing of the axisymmetric kernels: persistent compile cache and shape buckets.
+
+The pointwise kernels take seconds to compile on a small machine (their Hessians are
+forward-over-reverse over 18 jet partials), so :func:`enable_compile_cache` turns on
+JAX's persistent compilation cache (directory from ``SHELLGRIP_JAX_CACHE``, default
+``~/.cache/shellgrip/jax``; set it to ``off`` to disable), and :func:`bucket` pads batch
+sizes to powers of two so meshes of different sizes share compiled code.  Called from the
+solver entry points (never at import time).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+_cache_done = False
+
+
+def enable_compile_cache() -> None:
+    """Enable JAX's persistent compilation cache once (idempotent)."""
+    global _cache_done
+    if _cache_done:
+        return
+    _cache_done = True
+    where = os.environ.get("SHELLGRIP_JAX_CACHE", str(Path.home() / ".cache/shellgrip/jax"))
+    if where.lower() in ("off", "0", "none", ""):
+        return
+    import jax
+
+    try:
+        Path(where).mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", where)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    except (OSError, AttributeError):  # read-only home or an old JAX: just compile
+        pass
+
+
+def bucket(n: int, minimum: int = 64) -> int:
+    """The smallest power of two >= max(n, minimum)."""
+    return int(max(minimum, 1 << int(np.ceil(np.log2(max(n, 1))))))
+
+
+def pad_rows(a: np.ndarray, size: int) -> np.ndarray:
+    """Pad axis 0 of ``a`` to ``size`` rows by repeating its first row (valid data)."""
+    if a.shape[0] == size:
+        return a
+    extra = np.repeat(a[:1], size - a.shape[0], axis=0)
+    return np.concatenate([a, extra], axis=0)

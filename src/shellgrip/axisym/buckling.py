@@ -1,0 +1,170 @@
+"""Linear buckling of a shell of revolution, harmonic by harmonic.
+
+Classical linear bifurcation: the axisymmetric pre-buckling state is the linear response
+u1 (m per Pa) to a unit external pressure, and the critical pressure of wave number n is
+the smallest lambda > 0 with
+
+    (K0_n + lambda (K1_n + Kp_n)) v = 0,
+
+where K0_n is the harmonic-n second variation of the shell energy at the reference state,
+K1_n the initial-stress stiffness of the linear pre-buckling stresses (the second variation
+of the strain invariants weighted by those stresses), and Kp_n the load stiffness of a unit
+follower pressure (absent for a dead, fixed-direction load).  The initial-displacement
+terms (the change of the material stiffness along u1) are left out, as in classical linear
+buckling: kept alone, without their quadratic partner, they make the pencil indefinite near
+the small clamped pole of thick domes and give spurious local roots (hbar = 0.1 showed
+them; the second variation evaluated exactly at lambda u1 has none, and agrees with this
+formulation to 0.5 %, see tests/axisym/test_dome.py).  Kp_n is taken directly from
+the linearised virtual work, not from a potential: on an open shell (a free edge) the
+follower pressure has no potential and Kp_n is not symmetric; its edge part is what makes
+the free dome's follower load slightly *less* destabilising than the dead load
+(VERIFICATION.md #3b).  The non-symmetric problem is solved by Arnoldi iteration on
+K0^-1 (K1 + Kp) (ARPACK via scipy), giving real eigenvalues here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+
+from shellgrip.axisym.model import AxisymModel
+
+LOADS = ("follower", "dead")
+
+
+class SupportError(ValueError):
+    """A harmonic has a zero-energy (rigid-body) mode: the supports do not hold the shell."""
+
+
+@dataclass(frozen=True)
+class HarmonicBuckling:
+    """Critical pressures of one wave number.
+
+    Attributes:
+        n: circumferential wave number.
+        loads: the lowest critical external pressures (Pa), ascending, shape (k,).
+        modes: harmonic mode amplitudes (k, n_nodes, 3): (A, B, C) of
+            u = A cos(n phi) e_r + B sin(n phi) e_phi + C cos(n phi) e_z at the branch
+            nodes, each mode scaled to a largest amplitude of 1.
+        n_dof: number of DOFs of the harmonic problem.
+    """
+
+    n: int
+    loads: np.ndarray
+    modes: np.ndarray
+    n_dof: int
+
+
+def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
+                                dense: bool | None = None):
+    """Smallest k real lambda > 0 with (A + lambda B) v = 0, A symmetric positive definite.
+
+    Args:
+        A: (N, N) SPD.  B: (N, N), symmetric or not.
+        k: number of eigenvalues.
+        dense: force the dense QZ solver (default: dense only for N <= 40).
+
+    Returns:
+        (lam (m,), V (N, m)) with m <= k: eigenvalues ascending and their vectors.
+
+    Raises:
+        SupportError: A is not positive definite.
+    """
+    N = A.shape[0]
+    try:
+        cf = sla.cho_factor(A, lower=True, check_finite=False)
+    except sla.LinAlgError:
+        raise SupportError("the harmonic stiffness is not positive definite: the supports "
+                           "leave a rigid-body or mechanism mode") from None
+    if dense is None:
+        dense = N <= 40
+    if not dense:
+        def matvec(x):
+            return -sla.cho_solve(cf, B @ x, check_finite=False)
+
+        op = LinearOperator((N, N), matvec=matvec, dtype=float)
+        nev = min(max(k + 2, 4), N - 2)
+        try:
+            mu, V = eigs(op, k=nev, which="LR", tol=1e-11, ncv=min(N - 1, max(2 * nev + 6, 20)),
+                         maxiter=20 * N)
+        except ArpackNoConvergence:
+            dense = True
+    if dense:
+        mu, V = sla.eig(-B, A, check_finite=False)
+        ok = np.isfinite(mu)
+        mu, V = mu[ok], V[:, ok]
+    real = (np.abs(mu.imag) <= 1e-6 * np.abs(mu.real)) & (mu.real > 0)
+    mu, V = mu[real].real, V[:, real].real
+    order = np.argsort(-mu)[:k]
+    return 1.0 / mu[order], V[:, order]
+
+
+def prebuckling(model: AxisymModel):
+    """Linear axisymmetric response to a unit external pressure: (u1 (n_dof,), K0)."""
+    q0 = np.zeros(model.n_dof)
+    _, _, K = model.energy_derivatives(q0)
+    f = model.pressure_force(q0)
+    try:
+        u1 = sla.solve(K, -f, assume_a="sym")
+    except sla.LinAlgError:
+        raise SupportError("the axisymmetric stiffness is singular: the supports leave a "
+                           "rigid-body mode") from None
+    return u1, K
+
+
+def _mode_amplitudes(model: AxisymModel, n: int, v: np.ndarray) -> np.ndarray:
+    index, sign, _ = model.harmonic_dofs(n)
+    vp = np.append(v, 0.0)
+    nodal = vp[np.where(index < 0, len(v), index)] * sign
+    amp = nodal[:, :3]
+    scale = np.abs(amp).max()
+    return amp / scale if scale > 0 else amp
+
+
+def harmonic_buckling(model: AxisymModel, *, load: str = "follower", harmonics=range(13),
+                      k: int = 1) -> list[HarmonicBuckling]:
+    """Critical external pressures (Pa) of every harmonic about the unloaded reference.
+
+    Args:
+        model: the shell.
+        load: ``"follower"`` (pressure on the deformed surface) or ``"dead"``.
+        harmonics: wave numbers n >= 0.
+        k: eigenvalues per harmonic.
+    """
+    if load not in LOADS:
+        raise ValueError(f"load must be one of {LOADS}, got {load!r}")
+    harmonics = [int(n) for n in harmonics]
+    if any(n < 0 for n in harmonics):
+        raise ValueError(f"wave numbers must be >= 0, got {harmonics}")
+    u1, _ = prebuckling(model)
+    q0 = np.zeros(model.n_dof)
+    forms = model.point_forms(q0)
+    dQ = model.point_initial_stress(u1)
+    per_branch = []
+    for F, d in zip(forms, dQ, strict=True):
+        per_branch.append([F["Q"], d + F["Kp"]] if load == "follower" else [F["Q"], d])
+    out = []
+    for n in harmonics:
+        A, B = model.harmonic_matrices(q0, n, per_branch)
+        lam, V = lowest_positive_eigenvalues(A, B, k)
+        modes = np.stack([_mode_amplitudes(model, n, V[:, i]) for i in range(V.shape[1])]) \
+            if V.shape[1] else np.zeros((0, model.mesh.n_nodes, 3))
+        out.append(HarmonicBuckling(n=n, loads=lam, modes=modes, n_dof=A.shape[0]))
+    return out
+
+
+def ring_band_reference(E: float, nu: float, h: float, r: float, load: str) -> float:
+    """Critical pressure of a long tube, k D / r^3 (k = 3 follower, 4 dead), Pa.
+
+    VERIFICATION.md #1 (Timoshenko & Gere); used by the tests and benchmarks.
+    """
+    D = E * h**3 / (12.0 * (1.0 - nu**2))
+    return {"follower": 3.0, "dead": 4.0}[load] * D / r**3
+
+
+def nan_if_empty(a: np.ndarray) -> float:
+    return float(a[0]) if len(a) else math.nan

@@ -1,0 +1,529 @@
+"""Energy, volume, loads and Fourier-harmonic second variations on a meridian mesh.
+
+:class:`AxisymModel` binds a :class:`~shellgrip.axisym.mesh.MeridianMesh` to jitted JAX
+kernels.  The axisymmetric state is the global vector ``q`` (layout ``(a, c, eps, beta)``
+per node, :meth:`MeridianMesh.dof_map` with n = None); every harmonic problem has its own
+vector (layout ``(a, b, c, eps, beta, gamma)`` per node, one numbering per n).
+
+Harmonic second variation (the heart of the method): a perturbation of wave number n,
+u = A(S) cos(n phi) e_r + B(S) sin(n phi) e_phi + C(S) cos(n phi) e_z, has a pointwise jet
+J(S, phi) = cos(n phi) Jc(S) + sin(n phi) Js(S), linear in the meridian DOFs.  The
+second variation of the full 3D shell energy density is a quadratic form Q(S) in J that,
+by the rotational symmetry of the axisymmetric state, does not depend on phi in the local
+frame; hence the exact circumferential integral
+
+    int_0^2pi J^T Q J dphi = pi (Jc^T Q Jc + Js^T Q Js)       (n >= 1; 2 pi Jc^T Q Jc for n = 0)
+
+(the same result as the trapezoid rule on M >= 2n + 1 points).  Q is the JAX Hessian of
+:func:`shellgrip.axisym.kinematics.energy_density` with respect to the 18 jet entries.
+
+Units: energies in J, stiffness matrices in J per DOF unit squared, volumes in m^3,
+pressure loads per Pa.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from shellgrip.axisym import kinematics as kin
+from shellgrip.axisym._jit import bucket, enable_compile_cache, pad_rows
+from shellgrip.axisym.mesh import MERIDIAN_GAUSS, MeridianMesh
+from shellgrip.jaxconfig import ensure_x64
+
+#: Gauss points through the thickness (the issue asks for 3 to 5; 3 integrates the
+#: small-strain energy exactly)
+THICKNESS_GAUSS = 3
+
+TWO_PI = 2.0 * math.pi
+
+
+# --------------------------------------------------------------------------- element data
+
+def _hermite(xi: np.ndarray, L: float):
+    """Cubic Hermite values, d/dS and d2/dS2 at xi in [0, 1] for element length L.
+
+    Returns three (len(xi), 4) arrays acting on (f0, f0', f1, f1') with f' = df/dS.
+    """
+    x = np.asarray(xi)
+    H = np.stack([1 - 3 * x**2 + 2 * x**3, x - 2 * x**2 + x**3, 3 * x**2 - 2 * x**3,
+                  -(x**2) + x**3], -1)
+    dH = np.stack([-6 * x + 6 * x**2, 1 - 4 * x + 3 * x**2, 6 * x - 6 * x**2,
+                   -2 * x + 3 * x**2], -1)
+    d2H = np.stack([-6 + 12 * x, -4 + 6 * x, 6 - 12 * x, -2 + 6 * x], -1)
+    scale = np.array([1.0, L, 1.0, L])
+    return H * scale, dH * scale / L, d2H * scale / L**2
+
+
+class _BranchData:
+    """Precomputed arrays of one branch (numpy; shapes in comments)."""
+
+    def __init__(self, branch, node_offset: int):
+        self.branch = branch
+        S = branch.nodes
+        ne = branch.n_elements
+        gx, gw = np.polynomial.legendre.leggauss(MERIDIAN_GAUSS)
+        xi = 0.5 * (gx + 1.0)
+        L = np.diff(S)
+        N0 = np.empty((ne, MERIDIAN_GAUSS, 4))
+        N1 = np.empty_like(N0)
+        N2 = np.empty_like(N0)
+        for e in range(ne):
+            N0[e], N1[e], N2[e] = _hermite(xi, L[e])
+        self.N = np.stack([N0, N1, N2], axis=2)  # (ne, ng, 3, 4)
+        self.w = 0.5 * gw[None, :] * L[:, None]  # (ne, ng) weights in S (m)
+        Sg = S[:-1, None] + xi[None, :] * L[:, None]
+        X, X1, X2 = branch.geometry(Sg.ravel())
+        ref = kin.axisymmetric_jet(*(jnp.asarray(v) for v in (
+            X[:, 0], X1[:, 0], X2[:, 0], X[:, 1], X1[:, 1], X2[:, 1])))
+        self.ref_jet = np.moveaxis(np.asarray(ref), -1, 0).reshape(ne, MERIDIAN_GAUSS, 6, 3)
+        Xn, Tn, _ = branch.geometry(S)
+        self.Xn = Xn  # (n_nodes, 2)
+        self.t0 = Tn
+        self.n0 = np.stack([-Tn[:, 1], Tn[:, 0]], -1)
+        local = np.arange(ne)
+        self.elem_nodes = node_offset + np.stack([local, local + 1], -1)  # (ne, 2) global
+        self.L = L
+        e2 = np.stack([local, local + 1], -1)
+        # per element, per node (ne, 2, 2): X, t0, n0
+        self.eX = Xn[e2]
+        self.et0 = self.t0[e2]
+        self.en0 = self.n0[e2]
+        self.h = float(branch.h)
+        self.material = branch.material
+
+
+# --------------------------------------------------------------------------- JAX kernels
+# Only pointwise kernels are compiled: the energy density, the volume density and the
+# follower-load form with their derivatives w.r.t. the 18 jet partials.  Everything along
+# the meridian (Hermite interpolation, node maps, assembly) is linear algebra in numpy.
+# This keeps the XLA graphs small: compile times of seconds, not minutes.
+
+def _point_energy(jet, ref_jet, h, material, nxi):
+    """(W, dW/dd (18,), d2W/dd2 (18, 18)) of the energy density at a point."""
+    xi, wx = kin.gauss_thickness(nxi)
+
+    def f(d):
+        return kin.energy_density(jet + kin.perturbation_jet(d.reshape(3, 6)), ref_jet, h,
+                                  material, xi, wx)
+
+    def value_and_grad(d):
+        v, g = jax.value_and_grad(f)(d)
+        return g, (v, g)
+
+    # one trace for value, gradient and Hessian (forward over reverse)
+    H, (v, g) = jax.jacfwd(value_and_grad, has_aux=True)(jnp.zeros(18))
+    return v, g, H
+
+
+@partial(jax.jit, static_argnames=("material", "nxi"))
+def _points_energy_jit(jets, ref_jets, h, material, nxi):
+    return jax.vmap(partial(_point_energy, h=h, material=material, nxi=nxi))(jets, ref_jets)
+
+
+def _points_energy(jets, ref_jets, h, material, nxi):
+    """(W (k,), grad (k, 18), Hessian (k, 18, 18)) at k points (numpy in, numpy out)."""
+    k = jets.shape[0]
+    size = bucket(k)
+    out = _points_energy_jit(jnp.asarray(pad_rows(np.asarray(jets), size)),
+                             jnp.asarray(pad_rows(np.asarray(ref_jets), size)),
+                             float(h), material, nxi)
+    return tuple(np.asarray(v)[:k] for v in out)
+
+
+def _point_Ksigma(ref_jet, dir_jet, h, material, nxi):
+    xi, wx = kin.gauss_thickness(nxi)
+
+    def f(d):
+        return kin.initial_stress_density(ref_jet + kin.perturbation_jet(d.reshape(3, 6)),
+                                          ref_jet, dir_jet, h, material, xi, wx)
+
+    return jax.hessian(f)(jnp.zeros(18))
+
+
+@partial(jax.jit, static_argnames=("material", "nxi"))
+def _points_Ksigma_jit(ref_jets, dir_jets, h, material, nxi):
+    return jax.vmap(partial(_point_Ksigma, h=h, material=material, nxi=nxi))(ref_jets, dir_jets)
+
+
+def _points_Ksigma(ref_jets, dir_jets, h, material, nxi):
+    """Initial-stress Hessians (k, 18, 18) at k reference points for state change dir_jets."""
+    k = ref_jets.shape[0]
+    size = bucket(k)
+    out = _points_Ksigma_jit(jnp.asarray(pad_rows(np.asarray(ref_jets), size)),
+                             jnp.asarray(pad_rows(np.asarray(dir_jets), size)), float(h),
+                             material, nxi)
+    return np.asarray(out)[:k]
+
+
+def _point_volume(jet):
+    def f(d):
+        return kin.volume_density(jet + kin.perturbation_jet(d.reshape(3, 6)))
+
+    d0 = jnp.zeros(18)
+    return f(d0), jax.grad(f)(d0), jax.hessian(f)(d0)
+
+
+def _point_Kp(jet):
+    def f(dt, dr):
+        return kin.follower_load_form(jet, dt.reshape(3, 6), dr.reshape(3, 6))
+
+    return jax.jacfwd(jax.grad(f, 0), 1)(jnp.zeros(18), jnp.zeros(18))
+
+
+@jax.jit
+def _points_volume_and_load_jit(jets):
+    V, gV, HV = jax.vmap(_point_volume)(jets)
+    return V, gV, HV, jax.vmap(_point_Kp)(jets), jax.vmap(kin.area_vector)(jets)
+
+
+def _points_volume_and_load(jets):
+    """(V, grad V, Hess V, Kp, area vector) at k points (numpy in, numpy out)."""
+    k = jets.shape[0]
+    out = _points_volume_and_load_jit(jnp.asarray(pad_rows(np.asarray(jets), bucket(k))))
+    return tuple(np.asarray(v)[:k] for v in out)
+
+
+# --------------------------------------------------------------------------- harmonic maps
+
+def harmonic_jet_maps(N: np.ndarray, n: int):
+    """Maps from element Hermite DOFs to the jet partials, cos and sin parts.
+
+    Args:
+        N: (..., 3, 4) Hermite values / d/dS / d2/dS2 at Gauss points.
+        n: wave number.
+
+    Returns:
+        Bc, Bs: (..., 18, 12) with the 18 partials ordered (a, b, c) x (value, S, phi, SS,
+        Sphi, phiphi) and the 12 element DOFs ordered (a, b, c) x (f0, f0', f1, f1').
+    """
+    N0, N1, N2 = N[..., 0, :], N[..., 1, :], N[..., 2, :]
+    shape = N.shape[:-2] + (18, 12)
+    Bc = np.zeros(shape)
+    Bs = np.zeros(shape)
+    V, S_, P, SS, SP, PP = range(6)
+    for comp in range(3):
+        row, col = comp * 6, slice(comp * 4, comp * 4 + 4)
+        if n == 0:
+            Bc[..., row + V, col] = N0
+            Bc[..., row + S_, col] = N1
+            Bc[..., row + SS, col] = N2
+            continue
+        # a, c ~ cos(n phi); b ~ sin(n phi)
+        main, other = (Bc, Bs) if comp != 1 else (Bs, Bc)
+        sgn = -1.0 if comp != 1 else 1.0  # d/dphi cos = -n sin, d/dphi sin = n cos
+        main[..., row + V, col] = N0
+        main[..., row + S_, col] = N1
+        main[..., row + SS, col] = N2
+        main[..., row + PP, col] = -(n**2) * N0
+        other[..., row + P, col] = sgn * n * N0
+        other[..., row + SP, col] = sgn * n * N1
+    return Bc, Bs
+
+
+def _node_frames(bd: _BranchData, qn: np.ndarray):
+    """Current unit tangent, unit normal (n_nodes, 2) and stretch (n_nodes,) at nodes."""
+    eps, beta = qn[:, 2], qn[:, 3]
+    cb, sb = np.cos(beta)[:, None], np.sin(beta)[:, None]
+    t = cb * bd.t0 + sb * bd.n0
+    nrm = -sb * bd.t0 + cb * bd.n0
+    return t, nrm, 1.0 + eps
+
+
+def _element_transform(t, nrm, lam, e2):
+    """(ne, 12, 12): element Hermite DOFs from the two nodes' harmonic DOFs."""
+    ne = e2.shape[0]
+    T = np.zeros((ne, 12, 12))
+    for j in range(2):
+        nd = e2[:, j]
+        base = 6 * j
+        T[:, 0 + 2 * j, base + 0] = 1.0
+        T[:, 0 + 2 * j + 1, base + 3] = t[nd, 0]
+        T[:, 0 + 2 * j + 1, base + 4] = lam[nd] * nrm[nd, 0]
+        T[:, 4 + 2 * j, base + 1] = 1.0
+        T[:, 4 + 2 * j + 1, base + 5] = 1.0
+        T[:, 8 + 2 * j, base + 2] = 1.0
+        T[:, 8 + 2 * j + 1, base + 3] = t[nd, 1]
+        T[:, 8 + 2 * j + 1, base + 4] = lam[nd] * nrm[nd, 1]
+    return T
+
+
+def _scatter_matrix(Ke, gidx, gsgn, n_dof):
+    """Dense (n_dof, n_dof) from element matrices (ne, k, k) and global indices (ne, k)."""
+    K = np.zeros((n_dof + 1, n_dof + 1))
+    g = np.where(gidx < 0, n_dof, gidx)
+    Ks = Ke * gsgn[:, :, None] * gsgn[:, None, :]
+    np.add.at(K, (g[:, :, None], g[:, None, :]), Ks)
+    return K[:n_dof, :n_dof]
+
+
+def _scatter_vector(fe, gidx, gsgn, n_dof):
+    f = np.zeros(n_dof + 1)
+    g = np.where(gidx < 0, n_dof, gidx)
+    np.add.at(f, g, fe * gsgn)
+    return f[:n_dof]
+
+
+class AxisymModel:
+    """A meridian mesh bound to its energy, volume and load kernels.
+
+    Args:
+        mesh: the meridian mesh.
+        thickness_points: Gauss points through the thickness (2 to 7).
+    """
+
+    def __init__(self, mesh: MeridianMesh, thickness_points: int = THICKNESS_GAUSS):
+        ensure_x64()
+        enable_compile_cache()
+        if not 2 <= int(thickness_points) <= 7:
+            raise ValueError(f"thickness_points must lie in 2..7, got {thickness_points!r}")
+        self.mesh = mesh
+        self.nxi = int(thickness_points)
+        offs = mesh.node_offsets()
+        self.branches = [_BranchData(b, offs[i]) for i, b in enumerate(mesh.branches)]
+        self.index, self.sign, self.n_dof = mesh.dof_map(None)
+        self._harm: dict[int, tuple] = {}
+        # n = 0 jet maps restricted to the meridian components (a, c): (ne, ng, 18, 8)
+        self._B0 = []
+        for bd in self.branches:
+            Bc, _ = harmonic_jet_maps(bd.N, 0)
+            self._B0.append(np.concatenate([Bc[..., 0:4], Bc[..., 8:12]], axis=-1))
+
+    # ---- state DOFs
+    def node_values(self, q: np.ndarray) -> np.ndarray:
+        """(n_nodes, 4) nodal (a, c, eps, beta) from the global state vector q (n_dof,)."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n_dof,):
+            raise ValueError(f"state vector must have shape ({self.n_dof},), got {q.shape}")
+        qpad = np.append(q, 0.0)
+        return qpad[np.where(self.index < 0, self.n_dof, self.index)] * self.sign
+
+    def _branch_nodes(self, bd, qn):
+        lo = bd.elem_nodes[0, 0]
+        return qn[lo: lo + bd.branch.n_nodes]
+
+    def _hermite(self, bd, qbn):
+        """Element Hermite vectors (ne, 8) = (r0, r0', r1, r1', z0, z0', z1, z1') and the
+        node-map Jacobian pieces: current unit tangent t, normal n (n_nodes, 2), stretch."""
+        t, nrm, lam = _node_frames(bd, qbn)
+        r = bd.Xn[:, 0] + qbn[:, 0]
+        z = bd.Xn[:, 1] + qbn[:, 1]
+        rp, zp = lam * t[:, 0], lam * t[:, 1]
+        e = np.arange(bd.branch.n_elements)
+        H = np.stack([r[e], rp[e], r[e + 1], rp[e + 1], z[e], zp[e], z[e + 1], zp[e + 1]], -1)
+        return H, t, nrm, lam
+
+    def jets(self, q):
+        """Per branch: current surface jets at the Gauss points, (ne, ng, 6, 3)."""
+        qn = self.node_values(q)
+        out = []
+        for bd in self.branches:
+            H, *_ = self._hermite(bd, self._branch_nodes(bd, qn))
+            rv = np.einsum("egdk,ek->egd", bd.N, H[:, :4])
+            zv = np.einsum("egdk,ek->egd", bd.N, H[:, 4:])
+            jet = kin.axisymmetric_jet(*(jnp.asarray(v) for v in (
+                rv[..., 0], rv[..., 1], rv[..., 2], zv[..., 0], zv[..., 1], zv[..., 2])))
+            out.append(np.moveaxis(np.asarray(jet), (0, 1), (-2, -1)))
+        return out
+
+    def _state_chain(self, bd, qbn, gH, HH):
+        """Chain rule from Hermite space to the element state DOFs (a, c, eps, beta) x 2.
+
+        gH (ne, 8), HH (ne, 8, 8) are derivatives w.r.t. the element Hermite vector.
+        Returns ge (ne, 8), Ke (ne, 8, 8) w.r.t. (a0, c0, eps0, beta0, a1, c1, eps1, beta1).
+        """
+        _, t, nrm, lam = self._hermite(bd, qbn)
+        ne = bd.branch.n_elements
+        Jm = np.zeros((ne, 8, 8))
+        second = np.zeros((ne, 8, 8))
+        for j in range(2):
+            nd = np.arange(ne) + j
+            qa, qc, qe, qb = 4 * j, 4 * j + 1, 4 * j + 2, 4 * j + 3
+            hr, hrp, hz, hzp = 2 * j, 2 * j + 1, 4 + 2 * j, 4 + 2 * j + 1
+            Jm[:, hr, qa] = 1.0
+            Jm[:, hz, qc] = 1.0
+            Jm[:, hrp, qe] = t[nd, 0]
+            Jm[:, hrp, qb] = lam[nd] * nrm[nd, 0]
+            Jm[:, hzp, qe] = t[nd, 1]
+            Jm[:, hzp, qb] = lam[nd] * nrm[nd, 1]
+            # second derivatives of x' = lam (cos b t0 + sin b n0): d2/de db = n, d2/db2 = -lam t
+            for comp, hp in ((0, hrp), (1, hzp)):
+                g = gH[:, hp]
+                second[:, qe, qb] += g * nrm[nd, comp]
+                second[:, qb, qe] += g * nrm[nd, comp]
+                second[:, qb, qb] += -g * lam[nd] * t[nd, comp]
+        ge = np.einsum("ehq,eh->eq", Jm, gH)
+        Ke = None if HH is None else np.einsum("ehq,ehk,ekp->eqp", Jm, HH, Jm) + second
+        return ge, Ke
+
+    def _gidx(self, bd, index, sign):
+        k = index.shape[1]
+        return (index[bd.elem_nodes].reshape(-1, 2 * k), sign[bd.elem_nodes].reshape(-1, 2 * k))
+
+    # ---- energy
+    def energy_derivatives(self, q, hessian: bool = True):
+        """Strain energy (J), gradient (n_dof,) and Hessian (n_dof, n_dof) at state q."""
+        qn = self.node_values(q)
+        E, g = 0.0, np.zeros(self.n_dof)
+        K = np.zeros((self.n_dof, self.n_dof)) if hessian else None
+        for bd, jet, B in zip(self.branches, self.jets(q), self._B0, strict=True):
+            W, gd, Qd = (np.asarray(v) for v in _points_energy(
+                jet.reshape(-1, 6, 3), bd.ref_jet.reshape(-1, 6, 3),
+                bd.h, bd.material, self.nxi))
+            ne, ng = bd.w.shape
+            wt = TWO_PI * bd.w
+            E += float(np.sum(wt * W.reshape(ne, ng)))
+            gH = np.einsum("eg,egdk,egd->ek", wt, B, gd.reshape(ne, ng, 18))
+            HH = (np.einsum("eg,egdk,egdm,egml->ekl", wt, B, Qd.reshape(ne, ng, 18, 18), B,
+                            optimize=True) if hessian else None)
+            ge, Ke = self._state_chain(bd, self._branch_nodes(bd, qn), gH, HH)
+            gi, gs = self._gidx(bd, self.index, self.sign)
+            g += _scatter_vector(ge, gi, gs, self.n_dof)
+            if hessian:
+                K += _scatter_matrix(Ke, gi, gs, self.n_dof)
+        return (E, g, K) if hessian else (E, g)
+
+    def volume_derivatives(self, q):
+        """Volume integral (1/3) int x . n da over the branches (m^3), gradient, Hessian.
+
+        Over a closed surface (the gripper: shell + film + the fixed valve cap) it is the
+        enclosed volume up to the constant of the fixed parts.
+        """
+        qn = self.node_values(q)
+        V, g, H = 0.0, np.zeros(self.n_dof), np.zeros((self.n_dof, self.n_dof))
+        for bd, jet, B in zip(self.branches, self.jets(q), self._B0, strict=True):
+            v, gv, hv, _, _ = (np.asarray(x) for x in _points_volume_and_load(
+                jet.reshape(-1, 6, 3)))
+            ne, ng = bd.w.shape
+            wt = TWO_PI * bd.w
+            V += float(np.sum(wt * v.reshape(ne, ng)))
+            gH = np.einsum("eg,egdk,egd->ek", wt, B, gv.reshape(ne, ng, 18))
+            HH = np.einsum("eg,egdk,egdm,egml->ekl", wt, B, hv.reshape(ne, ng, 18, 18), B,
+                           optimize=True)
+            ge, Ke = self._state_chain(bd, self._branch_nodes(bd, qn), gH, HH)
+            gi, gs = self._gidx(bd, self.index, self.sign)
+            g += _scatter_vector(ge, gi, gs, self.n_dof)
+            H += _scatter_matrix(Ke, gi, gs, self.n_dof)
+        return V, g, H
+
+    def pressure_force(self, q, qfix=None):
+        """Generalised force (n_dof,) of a unit external pressure.
+
+        The area vectors x_S x x_phi are those of state ``qfix``: ``qfix = q`` (default)
+        is the follower load, ``qfix = zeros`` the dead (fixed-direction, reference-area)
+        load.  An external pressure P > 0 (deflation) enters the equilibrium as
+        grad U + P * force = 0.
+        """
+        qn = self.node_values(q)
+        fix_jets = self.jets(q if qfix is None else qfix)
+        f = np.zeros(self.n_dof)
+        for bd, jet, B in zip(self.branches, fix_jets, self._B0, strict=True):
+            area = np.cross(jet[..., 1, :], jet[..., 2, :])
+            ne, ng = bd.w.shape
+            fd = np.zeros((ne, ng, 18))
+            fd[..., 0], fd[..., 6], fd[..., 12] = area[..., 0], area[..., 1], area[..., 2]
+            gH = np.einsum("eg,egdk,egd->ek", TWO_PI * bd.w, B, fd)
+            ge, _ = self._state_chain(bd, self._branch_nodes(bd, qn), gH, None)
+            gi, gs = self._gidx(bd, self.index, self.sign)
+            f += _scatter_vector(ge, gi, gs, self.n_dof)
+        return f
+
+    # ---- harmonic forms
+    def harmonic_dofs(self, n: int):
+        """(index, sign, n_dof) of the harmonic-n layout (see MeridianMesh.dof_map)."""
+        if n not in self._harm:
+            self._harm[n] = self.mesh.dof_map(n)
+        return self._harm[n]
+
+    def point_forms(self, q):
+        """Per branch, pointwise forms at the Gauss points of state q, each (ne, ng, 18, 18):
+        ``{"Q": energy Hessian, "HV": volume Hessian, "Kp": unit follower load stiffness}``."""
+        out = []
+        for bd, jet in zip(self.branches, self.jets(q), strict=True):
+            ne, ng = bd.w.shape
+            flat = jet.reshape(-1, 6, 3)
+            _, _, Q = _points_energy(flat, bd.ref_jet.reshape(-1, 6, 3), bd.h,
+                                     bd.material, self.nxi)
+            _, _, HV, Kp, _ = _points_volume_and_load(flat)
+            out.append({k: np.asarray(v).reshape(ne, ng, 18, 18)
+                        for k, v in (("Q", Q), ("HV", HV), ("Kp", Kp))})
+        return out
+
+    def direction_jets(self, dq):
+        """Per branch: the jet change (ne, ng, 6, 3) at the reference per unit state change dq
+        (the node map linearised at q = 0: x_S' = eps t0 + beta n0)."""
+        dn = self.node_values(dq)
+        out = []
+        for bd in self.branches:
+            qb = self._branch_nodes(bd, dn)
+            e = np.arange(bd.branch.n_elements)
+            tr = qb[:, 2] * bd.t0[:, 0] + qb[:, 3] * bd.n0[:, 0]
+            tz = qb[:, 2] * bd.t0[:, 1] + qb[:, 3] * bd.n0[:, 1]
+            Hr = np.stack([qb[e, 0], tr[e], qb[e + 1, 0], tr[e + 1]], -1)
+            Hz = np.stack([qb[e, 1], tz[e], qb[e + 1, 1], tz[e + 1]], -1)
+            rv = np.einsum("egdk,ek->egd", bd.N, Hr)
+            zv = np.einsum("egdk,ek->egd", bd.N, Hz)
+            jet = kin.axisymmetric_jet(*(jnp.asarray(v) for v in (
+                rv[..., 0], rv[..., 1], rv[..., 2], zv[..., 0], zv[..., 1], zv[..., 2])))
+            out.append(np.moveaxis(np.asarray(jet), (0, 1), (-2, -1)))
+        return out
+
+    def point_initial_stress(self, dq):
+        """Per branch: initial-stress Hessians K_sigma (ne, ng, 18, 18) at the reference for
+        the linear stresses of the state change dq (classical linear buckling)."""
+        out = []
+        for bd, dj in zip(self.branches, self.direction_jets(dq), strict=True):
+            ne, ng = bd.w.shape
+            rj = bd.ref_jet.reshape(-1, 6, 3)
+            K = _points_Ksigma(rj, dj.reshape(-1, 6, 3), bd.h, bd.material, self.nxi)
+            out.append(K.reshape(ne, ng, 18, 18))
+        return out
+
+    def point_forms_Q(self, q):
+        """Per branch: the pointwise energy Hessian Q (ne, ng, 18, 18) at state q."""
+        out = []
+        for bd, jet in zip(self.branches, self.jets(q), strict=True):
+            ne, ng = bd.w.shape
+            _, _, Q = _points_energy(jet.reshape(-1, 6, 3),
+                                     bd.ref_jet.reshape(-1, 6, 3), bd.h,
+                                     bd.material, self.nxi)
+            out.append(np.asarray(Q).reshape(ne, ng, 18, 18))
+        return out
+
+    def harmonic_matrices(self, q, n: int, forms):
+        """Assemble pointwise forms into harmonic-n matrices.
+
+        Args:
+            q: the axisymmetric state (its node frames define the DOF transform).
+            n: wave number.
+            forms: per branch, a sequence of pointwise (ne, ng, 18, 18) forms (the same
+                number of forms for every branch).
+
+        Returns:
+            One (n_dof_n, n_dof_n) matrix per form, the circumferential integral (pi, or
+            2 pi for n = 0) included.
+        """
+        index, sign, nd = self.harmonic_dofs(n)
+        qn = self.node_values(q)
+        fac = TWO_PI if n == 0 else math.pi
+        mats = None
+        for bd, fl in zip(self.branches, forms, strict=True):
+            Bc, Bs = harmonic_jet_maps(bd.N, n)  # (ne, ng, 18, 12)
+            t, nrm, lam = _node_frames(bd, self._branch_nodes(bd, qn))
+            local = bd.elem_nodes - bd.elem_nodes[0, 0]
+            T = _element_transform(t, nrm, lam, local)
+            Bc = np.einsum("egdk,ekl->egdl", Bc, T)
+            Bs = np.einsum("egdk,ekl->egdl", Bs, T)
+            gi, gs = self._gidx(bd, index, sign)
+            wt = fac * bd.w
+            out = []
+            for F in fl:
+                Ke = (np.einsum("eg,egai,egab,egbj->eij", wt, Bc, F, Bc, optimize=True)
+                      + np.einsum("eg,egai,egab,egbj->eij", wt, Bs, F, Bs, optimize=True))
+                out.append(_scatter_matrix(Ke, gi, gs, nd))
+            mats = out if mats is None else [m + o for m, o in zip(mats, out, strict=True)]
+        return mats
