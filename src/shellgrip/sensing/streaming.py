@@ -403,7 +403,7 @@ class StreamingDetector:
     def update(self, t_s, dV_m3, p_Pa, phase) -> list[Event]:
         """Feed one sample (floats and a phase string) or a chunk (equal-length arrays);
         returns the events that became certain, in order.  SI units."""
-        if np.ndim(t_s) == 0:
+        if isinstance(t_s, float | int | np.number) or np.ndim(t_s) == 0:
             return self._one(t_s, dV_m3, p_Pa, phase)
         t = np.asarray(t_s, dtype=float).tolist()
         dv = np.asarray(dV_m3, dtype=float).tolist()
