@@ -75,15 +75,25 @@ def test_export_csv_and_parquet_message(ring_store, tmp_path):
         assert res.exit_code == 2 and "pyarrow" in res.output
 
 
-def test_shell_solver_unavailable_is_recorded_not_faked(tmp_path):
-    store = tmp_path / "s.sqlite"
-    out = _run(["sweep", "run", "--design", "0.05,0.04", "--solver", "shell", "--store",
-                str(store), "--workers", "1", "--json"])
-    assert out["unavailable"] == 1 and out["computed"] == 0
-    with SweepStore(store, readonly=True) as st:
+def test_shell_solver_unavailable_is_recorded_not_faked(tmp_path, monkeypatch):
+    # an installation without the 3D deflation: importing it fails
+    import sys
+
+    from shellgrip.sweep.cases import run_case, shell_available
+    from shellgrip.sweep.definition import Case, SweepSettings, design_spec
+
+    monkeypatch.setitem(sys.modules, "shellgrip.analysis.deflate3d", None)
+    ok, reason = shell_available()
+    assert not ok and "deflate3d" in reason
+    case = Case(design_spec(0.05, 0.04), SweepSettings(solver="shell"))
+    res = run_case(case.payload())
+    assert res["status"] == "unavailable" and "not available" in res["error"]
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        st.add_cases([case])
+        st.record_result(case.key, res, attempts=1)
         row = st.rows()[0]
-    assert row["status"] == "unavailable" and "not available" in row["error"]
-    assert row["regime"] is None and row["curve_path"] is None
+    assert row["status"] == "unavailable" and row["regime"] is None
+    assert row["curve_path"] is None and row["M_CF"] is None
 
 
 def test_bad_flags_give_clean_errors(tmp_path):

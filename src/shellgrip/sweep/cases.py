@@ -112,34 +112,64 @@ def screen_from_deflation(res, settings: SweepSettings) -> dict:  # pragma: no c
 
 
 def shell_available() -> tuple[bool, str]:
-    """Whether this installation has a 3D deflation, and why not if it has none.
+    """Whether this installation has the 3D deflation, and why not if it has none.
 
-    The 3D path exists when :mod:`shellgrip.analysis.deflate` lists ``"shell"`` in its
-    ``SOLVERS``.
+    The 3D path is :func:`shellgrip.analysis.deflate3d.deflate3d` (issue 5).
     """
     try:
-        import shellgrip.analysis.deflate as mod
+        from shellgrip.analysis.deflate3d import Deflate3DOptions, deflate3d  # noqa: F401
+        from shellgrip.shell.gripper import GripperMesh  # noqa: F401
     except ImportError as exc:
-        return False, f"shellgrip.analysis.deflate cannot be imported ({exc})"
-    solvers = getattr(mod, "SOLVERS", None)
-    if solvers is None or "shell" not in solvers:
-        return False, ("shellgrip.analysis.deflate has no 3D solver (its SOLVERS are "
-                       f"{tuple(solvers) if solvers else 'not declared'}); the 3D deflation "
-                       "of issue 5 has not landed")
+        return False, f"shellgrip.analysis.deflate3d cannot be imported ({exc})"
     return True, ""
+
+
+#: sweep method names -> deflate3d method names
+_METHODS_3D = {"dynamic": "dynamic", "arclength": "static", "static": "static"}
 
 
 def shell_case(design, settings: SweepSettings) -> dict:
     """3D deflation of one design, classified by M_DC and M_CF (SPEC section 5).
 
-    Raises SolverUnavailable when this installation has no 3D deflation
-    (:func:`shell_available`): no 3D result is ever made up.
+    Runs :func:`shellgrip.analysis.deflate3d.deflate3d` with the sweep's stroke, method,
+    imperfection, dVbar step and thresholds; ``settings.mesh`` is the number of equator
+    nodes (``GripperMesh.from_level``; None: the solver's default mesh) and
+    ``settings.options`` are further ``Deflate3DOptions`` fields.  A run that stops before
+    the end of the stroke raises (its metrics would describe a partial stroke).  Raises
+    SolverUnavailable when this installation has no 3D deflation: no 3D result is ever
+    made up.
     """
     ok, reason = shell_available()
     if not ok:
         raise SolverUnavailable(f"3D deflation (solver='shell') is not available: {reason}")
-    raise SolverUnavailable(  # pragma: no cover - until the 3D deflation lands
-        "3D deflation is declared but the sweep does not know its result layout yet")
+    from shellgrip.analysis.deflate3d import Deflate3DOptions, deflate3d
+    from shellgrip.analysis.regimes import classification_margin
+    from shellgrip.shell.gripper import GripperMesh
+
+    mesh = GripperMesh.from_level(settings.mesh) if settings.mesh is not None else GripperMesh()
+    opts = Deflate3DOptions(to=settings.to, method=_METHODS_3D[settings.method], mesh=mesh,
+                            imperfection=settings.imperfection, dv_step=settings.dv_step,
+                            dc_threshold=settings.dc_threshold,
+                            cf_threshold=settings.cf_threshold, **settings.options)
+    res = deflate3d(design, opts, out=None, progress=False)
+    summary = res.summary()
+    summary.pop("files", None)
+    summary.pop("curve_csv", None)
+    if res.stopped is not None or res.regime not in (1, 2, 3):
+        raise RuntimeError(f"3D deflation stopped at dVbar = {summary['dVbar_end']:.4f} "
+                           f"before the end of the stroke: {res.stopped or res.regime_name}")
+    margin = classification_margin(res.M_DC, res.M_CF, settings.dc_threshold,
+                                   settings.cf_threshold)
+    return {
+        "metrics": {"regime": int(res.regime), "regime_name": res.regime_name,
+                    "M_DC": float(res.M_DC), "M_CF": float(res.M_CF),
+                    "onset_dVbar": float(res.onset.dVbar), "onset_P_Pa": float(res.onset.P),
+                    "onset_method": res.onset.method, "certainty": float(margin),
+                    "uncertain": int(margin < settings.uncertain_margin)},
+        "curve": {"dVbar": res.dVbar.tolist(), "P_Pa": res.P.tolist(),
+                  "P_norm": (res.P / (design.shell.E * design.hbar**3)).tolist()},
+        "details": summary,
+    }
 
 
 def finite_or_none(x):

@@ -44,7 +44,8 @@ class SweepSettings:
         to: deflation stroke |dVbar| at the end of the run (SPEC: 0.84).
         mesh: solver mesh size (elements along the meridian for axisym, the 3D mesh
             parameter for shell); None lets the solver choose its default.
-        method: path following of the 3D solver (``"dynamic"`` or ``"arclength"``).
+        method: path following of the 3D solver (``"dynamic"``, or ``"arclength"`` /
+            ``"static"`` for static arc-length continuation).
         imperfection: imperfection amplitude as a fraction of the shell thickness (3D).
         dv_step: uniform dVbar step on which M_DC is computed (SPEC: 0.01).
         dc_threshold: M_DC above which a design is destructive (SPEC: 0.15).
@@ -82,8 +83,8 @@ class SweepSettings:
         if self.mesh is not None and (not isinstance(self.mesh, int) or self.mesh < 1):
             raise ValueError(f"setting mesh must be a positive integer or omitted, "
                              f"got {self.mesh!r}")
-        if self.method not in ("dynamic", "arclength"):
-            raise ValueError(f"setting method must be 'dynamic' or 'arclength', "
+        if self.method not in ("dynamic", "arclength", "static"):
+            raise ValueError(f"setting method must be 'dynamic' or 'arclength' (= 'static'), "
                              f"got {self.method!r}")
         if not (isinstance(self.imperfection, (int, float)) and self.imperfection >= 0):
             raise ValueError(f"setting imperfection must be >= 0 (fraction of h), "
