@@ -18,6 +18,7 @@ Usage: python benchmarks/bench_sensing.py [--quick]
 from __future__ import annotations
 
 import argparse
+import gc
 import statistics
 import time
 
@@ -156,9 +157,13 @@ def main():
         print(f"| {name} | {part.n} | {r1:,.0f} | {r50:,.0f} |")
 
     print("\n## 4. Online buckling: time per sample while deciding, decision latency\n")
-    print("| seed | samples while deciding | mean per sample (ms) | worst (ms) | "
+    # a live loop would freeze the startup heap so that Python's full garbage collections
+    # (tens of ms with jax imported by shellgrip) do not land in the sample loop
+    gc.collect()
+    gc.freeze()
+    print("| seed | samples while deciding | mean per sample (ms) | p99.9 (ms) | worst (ms) | "
           "latency (samples) | latency (ms at 500 Hz) |")
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     lat = []
     for seed in range(3 if args.quick else 8):
         tr, _ = synthetic_trial(config=cfg, seed=100 + seed)
@@ -166,7 +171,8 @@ def main():
         per, latency = buckling_online(tr, rf)
         lat.append(latency)
         print(f"| {100 + seed} | {len(per)} | {1e3 * statistics.mean(per):.3f} | "
-              f"{1e3 * max(per):.3f} | {latency} | {2 * latency} |")
+              f"{1e3 * np.percentile(per, 99.9):.3f} | {1e3 * max(per):.3f} | {latency} | "
+              f"{2 * latency} |")
     print(f"\nbuckling decision latency: mean {np.mean(lat):.0f}, max {max(lat)} samples")
 
 

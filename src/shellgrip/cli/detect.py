@@ -109,6 +109,9 @@ def register(app: typer.Typer) -> None:
         object_fraction: float = typer.Option(0.8, help="share of trials with an object "
                                               "(the rest measure false alarms)."),
         tolerance: int = typer.Option(50, min=0, help="matching window, samples."),
+        noise: str = typer.Option("2Pa", help="sensor noise (standard deviation)."),
+        gain_error: float = typer.Option(0.002, help="run-to-run sensor gain variation "
+                                         "(standard deviation, fraction)."),
         json_out: bool = typer.Option(False, "--json"),
     ):
         """Detection rate, false alarms and timing error on SYNTHETIC trials.
@@ -117,20 +120,26 @@ def register(app: typer.Typer) -> None:
         {contact, buckling, release, passage: {n_true, n_detected, detection_rate,
         false_alarms, error_mean_samples, error_std_samples, error_max_abs_samples,
         error_mean_s, error_max_abs_s, kind_accuracy, amplitude_rel_error_mean}},
-        settings, synthetic.
+        settings, synthetic, noise_Pa, gain_error_std.
         """
         from shellgrip.sensing.evaluation import evaluate
+        from shellgrip.sensing.synthetic import SyntheticConfig
+
+        cfg = SyntheticConfig(noise_Pa=quantity(noise, "pressure", "Pa", "--noise"),
+                              gain_error_std=gain_error)
 
         def progress(k, n):
             if not json_out and (k % 10 == 0 or k == n):
                 echo(f"  {k}/{n} trials", quiet=True)
 
-        res = evaluate(trials, seed, object_fraction, tolerance, progress=progress)
+        res = evaluate(trials, seed, object_fraction, tolerance, config=cfg, progress=progress)
         if json_out:
-            emit_json(res.to_dict())
+            emit_json({**res.to_dict(), "noise_Pa": cfg.noise_Pa,
+                       "gain_error_std": cfg.gain_error_std})
             return
         echo(f"SYNTHETIC evaluation: {res.n_trials} trials ({res.n_with_object} with an "
-             f"object), tolerance {res.tolerance_samples} samples at {res.sample_rate_Hz:g} Hz")
+             f"object), tolerance {res.tolerance_samples} samples at {res.sample_rate_Hz:g} Hz, "
+             f"noise {cfg.noise_Pa:g} Pa, gain variation {cfg.gain_error_std:g}")
         echo(res.table())
 
     @detect_app.command("synth")
