@@ -1,0 +1,144 @@
+"""The shell obstacle course of VERIFICATION.md (#5-#8), as plain functions.
+
+Each ``*_case(n)`` builds the problem on a mesh of resolution ``n``, solves it and returns
+a :class:`BenchmarkResult`.  The reference values and tolerances come from
+VERIFICATION.md (sources quoted there and next to each constant below).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from shellgrip.mesh import cylinder_patch_mesh, plate_mesh, sphere_patch_mesh
+from shellgrip.shell.loads import point_loads, surface_dead_load
+from shellgrip.shell.material import KirchhoffPlaneStress
+from shellgrip.shell.model import ShellModel, Supports
+from shellgrip.shell.static import solve_linear
+
+
+@dataclass(frozen=True)
+class BenchmarkResult:
+    """One benchmark row: the computed value against its reference.
+
+    ``error`` is (result - reference) / reference; ``passed`` is |error| <= tolerance.
+    """
+
+    benchmark: str
+    reference: float
+    result: float
+    tolerance: float
+    mesh: str
+    n_nodes: int
+    ndof: int
+    seconds: float
+
+    @property
+    def error(self) -> float:
+        return (self.result - self.reference) / self.reference
+
+    @property
+    def passed(self) -> bool:
+        return abs(self.error) <= self.tolerance
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d.update(error=self.error, passed=self.passed)
+        return d
+
+
+#: MacNeal & Harder 1985 (VERIFICATION.md #5): radial displacement under the load of the
+#: pinched hemisphere with an 18 degree hole
+PINCHED_HEMISPHERE_REF = 0.094
+#: Scordelis-Lo roof (VERIFICATION.md #6): vertical midpoint displacement of the free edge
+SCORDELIS_LO_REF = 0.3024
+#: pinched cylinder with rigid diaphragms (VERIFICATION.md #7): displacement under the load
+PINCHED_CYLINDER_REF = 1.8248e-5
+
+
+def pinched_hemisphere_case(n: int = 16, pattern: str = "alternating",
+                            tolerance: float = 0.02) -> BenchmarkResult:
+    """MacNeal-Harder hemisphere with an 18 deg polar hole, quarter model with symmetry.
+
+    R = 10, t = 0.04, E = 6.825e7, nu = 0.3; F = 1 on the quarter (2 on the full model),
+    outward at (R, 0, 0) and inward at (0, R, 0); hole edge and equator free.  n x n
+    elements (meridian x quarter circle).
+    """
+    t0 = time.perf_counter()
+    R, t, E, nu, F = 10.0, 0.04, 6.825e7, 0.3, 1.0
+    mesh = sphere_patch_mesh(R, math.radians(18.0), math.pi / 2, 0.0, math.pi / 2, n, n,
+                             pattern)
+    s = mesh.node_sets
+    top = s["u0"][0]  # a node of the hole edge: removes the free z translation
+    sup = Supports(fixed=(([top], (2,)),), symmetry=((s["v0"], 1), (s["v1"], 0)))
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, nu), t, sup)
+    a, b = s["u1"][0], s["u1"][-1]  # (R, 0, 0) and (0, R, 0)
+    f = point_loads(model, [a, b], [[F, 0, 0], [0, -F, 0]])
+    d = solve_linear(model, f)
+    u = model.displacements(d)
+    return BenchmarkResult("#5 pinched hemisphere (18 deg hole)", PINCHED_HEMISPHERE_REF,
+                           float(u[a, 0]), tolerance, f"{n}x{n} quarter", mesh.n_points,
+                           len(model.free), time.perf_counter() - t0)
+
+
+def scordelis_lo_case(n: int = 16, pattern: str = "alternating",
+                      tolerance: float = 0.02) -> BenchmarkResult:
+    """Scordelis-Lo roof, quarter model: R = 25, L = 50, 40 deg, t = 0.25, E = 4.32e8,
+    nu = 0, self-weight 90 per unit area, rigid diaphragms at the curved ends."""
+    t0 = time.perf_counter()
+    R, L, t, E = 25.0, 50.0, 0.25, 4.32e8
+    mesh = cylinder_patch_mesh(R, L / 2, 0.0, math.radians(40.0), n, n, pattern)
+    s = mesh.node_sets
+    sup = Supports(fixed=((s["v0"], (0, 2)),), symmetry=((s["u0"], 0), (s["v1"], 1)))
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, 0.0), t, sup)
+    f = surface_dead_load(model, [0.0, 0.0, -90.0])
+    d = solve_linear(model, f)
+    target = np.intersect1d(s["u1"], s["v1"])[0]
+    w = -model.displacements(d)[target, 2]
+    return BenchmarkResult("#6 Scordelis-Lo roof", SCORDELIS_LO_REF, float(w), tolerance,
+                           f"{n}x{n} quarter", mesh.n_points, len(model.free),
+                           time.perf_counter() - t0)
+
+
+def pinched_cylinder_case(n: int = 16, pattern: str = "crossed",
+                          tolerance: float = 0.03) -> BenchmarkResult:
+    """Pinched cylinder with rigid end diaphragms, octant model: R = 300, L = 600, t = 3,
+    E = 3e6, nu = 0.3, P = 1 (P/4 on the octant) at mid-length."""
+    t0 = time.perf_counter()
+    R, L, t, E, nu, P = 300.0, 600.0, 3.0, 3e6, 0.3, 1.0
+    mesh = cylinder_patch_mesh(R, L / 2, 0.0, math.pi / 2, n, n, pattern)
+    s = mesh.node_sets
+    sup = Supports(fixed=((s["v0"], (0, 2)),),
+                   symmetry=((s["u0"], 0), (s["u1"], 2), (s["v1"], 1)))
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, nu), t, sup)
+    target = np.intersect1d(s["u0"], s["v1"])[0]  # (0, L/2, R)
+    f = point_loads(model, [target], [[0.0, 0.0, -P / 4]])
+    d = solve_linear(model, f)
+    w = -model.displacements(d)[target, 2]
+    return BenchmarkResult("#7 pinched cylinder", PINCHED_CYLINDER_REF, float(w), tolerance,
+                           f"{n}x{n} octant", mesh.n_points, len(model.free),
+                           time.perf_counter() - t0)
+
+
+def plate_case(n: int = 16, clamped: bool = False, pattern: str = "alternating",
+               tolerance: float = 0.02) -> BenchmarkResult:
+    """Square plate under uniform load, centre deflection against Kirchhoff plate theory
+    (Timoshenko & Woinowsky-Krieger, Table 8 and Table 35, nu = 0.3):
+    w = 0.00406 q a^4 / D simply supported, 0.00126 q a^4 / D clamped."""
+    t0 = time.perf_counter()
+    E, nu, h, a, q = 1e6, 0.3, 0.01, 1.0, 1.0
+    D = E * h**3 / (12 * (1 - nu**2))
+    mesh = plate_mesh(a, a, n, n, pattern)
+    bnd = mesh.boundary_nodes
+    sup = Supports(clamped=bnd) if clamped else Supports(pinned=bnd)
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, nu), h, sup)
+    d = solve_linear(model, surface_dead_load(model, [0.0, 0.0, -q]))
+    c = int(np.argmin(np.linalg.norm(mesh.points - [a / 2, a / 2, 0.0], axis=1)))
+    w = -model.displacements(d)[c, 2] / (q * a**4 / D)
+    ref = 0.00126532 if clamped else 0.00406235
+    return BenchmarkResult(f"plate {'clamped' if clamped else 'simply supported'}", ref,
+                           float(w), tolerance, f"{n}x{n}", mesh.n_points, len(model.free),
+                           time.perf_counter() - t0)

@@ -1,0 +1,206 @@
+"""The rotation-free Kirchhoff-Love triangle: one element-energy function.
+
+Formulation (details and references in docs/shell-formulation.md):
+
+* first fundamental form of a flat triangle, a = [e1.e1, e1.e2; e1.e2, e2.e2] with
+  e1 = x1 - x0, e2 = x2 - x0 (constant-strain membrane);
+* second fundamental form from mid-edge normals (Crouzeix-Raviart interpolation of the
+  normal, Grinspun et al. 2006; per-edge angle DOFs and the tangent of the tilt as in
+  Weischedel 2012 / libshell's MidedgeAngleTan):
+
+      b_ab = sum_i tan(phi_i) (e_a . tau_i)(e_b . tau_i) / (l_i A),   tau_i = edge_i x n,
+
+  phi_i = c_i psi_i + sigma_i theta_i, where psi_i is the signed angle between the
+  triangle normal and the normal across edge i (the neighbour's normal for an interior
+  edge, weight c = 1/2; a prescribed direction for a clamped edge, c = 1; the mirror
+  image for a symmetry edge, c = 1/2; none for a free edge, c = 0) and theta_i is the
+  edge's angle DOF (sign sigma_i = +-1 by the edge's orientation in this triangle);
+* energy = A0 * sum_k w_k W(tr(G^-1 g), det g / det G) at thickness points zeta_k with
+  g = a + 2 zeta b (+ zeta^2 b a^-1 b), G = A + 2 zeta B (+ zeta^2 B A^-1 B).
+
+Element DOF layout (21 values): the coordinates (m) of the triangle's vertices v0, v1,
+v2, then of the three vertices across its edges o0, o1, o2 (edge i is opposite v_i), then
+the three edge angles (rad).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from shellgrip.shell.material import shell_energy_density
+
+
+def _cross(a, b):
+    """Row-wise cross product of (..., 3) arrays (cheaper to compile than jnp.cross)."""
+    return jnp.stack(
+        [a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+         a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+         a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def fundamental_forms(x6, th3, slot):
+    """First and second fundamental forms (2, 2) of one element and its area.
+
+    Args:
+        x6: (6, 3) coordinates of v0, v1, v2, o0, o1, o2 (m).
+        th3: (3,) edge angles (rad).
+        slot: dict of per-edge data: ``interior`` (3,) bool, ``c`` (3,), ``sigma`` (3,),
+            ``M`` (3, 3, 3) and ``v`` (3, 3): the normal across a boundary edge is
+            ``M @ n + v``.
+    """
+    v = x6[:3]
+    e1, e2 = v[1] - v[0], v[2] - v[0]
+    cr = _cross(e1, e2)
+    two_area = jnp.sqrt(cr @ cr)
+    n = cr / two_area
+    area = 0.5 * two_area
+    a = jnp.array([[e1 @ e1, e1 @ e2], [e1 @ e2, e2 @ e2]])
+    # the three edges at once: edge i runs from v[i+1] to v[i+2]
+    p = v[jnp.array([1, 2, 0])]
+    q = v[jnp.array([2, 0, 1])]
+    edge = q - p
+    length = jnp.sqrt(jnp.sum(edge * edge, axis=1))
+    cn = _cross(p - q, x6[3:] - q)
+    n_neigh = cn / jnp.sqrt(jnp.sum(cn * cn, axis=1))[:, None]
+    n_bdry = jnp.einsum("ijk,k->ij", slot["M"], n) + slot["v"]
+    n_other = jnp.where(slot["interior"][:, None], n_neigh, n_bdry)
+    nn = jnp.broadcast_to(n, (3, 3))
+    sin_part = jnp.sum(_cross(nn, n_other) * edge, axis=1) / length
+    psi = jnp.arctan2(sin_part, n_other @ n)
+    phi = slot["c"] * psi + slot["sigma"] * th3
+    tau = _cross(edge, nn)
+    w = jnp.stack([tau @ e1, tau @ e2], axis=1)
+    coef = jnp.tan(phi) / (length * area)
+    b = jnp.einsum("i,ia,ib->ab", coef, w, w)
+    return a, b, area
+
+
+def _inv2(m):
+    det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+    return jnp.array([[m[1, 1], -m[0, 1]], [-m[1, 0], m[0, 0]]]) / det, det
+
+
+def thickness_rule(n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre points and weights on [-1/2, 1/2] (multiply by h)."""
+    z, w = np.polynomial.legendre.leggauss(n_points)
+    return 0.5 * z, 0.5 * w
+
+
+def _forms_vector(q, slot):
+    """The six independent components (a11, a12, a22, b11, b12, b22) from a 21-vector."""
+    a, b, _ = fundamental_forms(q[:18].reshape(6, 3), q[18:], slot)
+    return jnp.array([a[0, 0], a[0, 1], a[1, 1], b[0, 0], 0.5 * (b[0, 1] + b[1, 0]), b[1, 1]])
+
+
+def make_density(material, n_thickness: int = 3, third_form: bool = False):
+    """Build ``density(k, ref) -> J`` of the six form components ``k`` (pure JAX).
+
+    ``ref`` holds the rest state of the element: ``A`` and ``B`` (2, 2) rest forms, ``area``
+    (m^2) and ``h`` thickness (m).  The density is integrated over the reference
+    mid-surface area (no shifter), the standard Koiter-type thin-shell approximation; its
+    error is O(h/R) in the bending stiffness of curved shells.
+    """
+    zq, wq = thickness_rule(n_thickness)
+
+    def density(k, ref):
+        a = jnp.array([[k[0], k[1]], [k[1], k[2]]])
+        b = jnp.array([[k[3], k[4]], [k[4], k[5]]])
+        A, B, h = ref["A"], ref["B"], ref["h"]
+        if third_form:
+            ainv, _ = _inv2(a)
+            Ainv, _ = _inv2(A)
+            c, C = b @ ainv @ b, B @ Ainv @ B
+        total = 0.0
+        for zk, wk in zip(zq, wq, strict=True):
+            zeta = zk * h
+            g = a + 2.0 * zeta * b
+            G = A + 2.0 * zeta * B
+            if third_form:
+                g = g + zeta * zeta * c
+                G = G + zeta * zeta * C
+            Ginv, detG = _inv2(G)
+            detg = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
+            trC = jnp.sum(Ginv * g.T)
+            total = total + wk * shell_energy_density(material, trC, detg / detG,
+                                                      ref.get("nu"))
+        return ref["area"] * h * total
+
+    return density
+
+
+def make_element_energy(material, n_thickness: int = 3, third_form: bool = False):
+    """``energy(q, ref) -> J`` of one element from its 21-vector ``q`` (for tests)."""
+    density = make_density(material, n_thickness, third_form)
+
+    def energy(q, ref):
+        return density(_forms_vector(q, ref["slot"]), ref)
+
+    return energy
+
+
+def unit_modulus(material):
+    """(material with unit modulus, the modulus factor): energies are linear in G (or E).
+
+    Compiling with the unit-modulus material keeps the compiled kernels independent of
+    the modulus, so the persistent compilation cache serves every stiffness.
+    """
+    from dataclasses import fields, replace
+
+    from shellgrip.shell.material import KirchhoffPlaneStress
+
+    if isinstance(material, KirchhoffPlaneStress):
+        # nu travels as data (ref["nu"]): one compiled kernel for every E and nu
+        return KirchhoffPlaneStress(1.0, 0.0), float(material.E)
+    names = {f.name for f in fields(material)}
+    for name in ("G", "E"):
+        if name in names:
+            return replace(material, **{name: 1.0}), float(getattr(material, name))
+    return material, 1.0
+
+
+def make_batched(material, n_thickness: int = 3, third_form: bool = False):
+    """JIT-compiled, element-vmapped energy, gradient, Hessian and rest forms.
+
+    Each takes ``Q`` (m, 21) element DOF vectors (coordinates then edge angles) and the
+    batched ``ref`` and returns (m,), (m, 21) and (m, 21, 21).  The derivatives are
+    chained by hand through the six form components, k(q) -> W(k), which keeps the
+    compiled programs small: H = J^T W_kk J + d^2/dq^2 (W_k . k(q)) with W_k frozen.
+    """
+    unit, scale = unit_modulus(material)
+    density = make_density(unit, n_thickness, third_form)
+    w_k = jax.grad(density)
+    w_kk = jax.hessian(density)
+    k_q = jax.jacfwd(_forms_vector)
+
+    def contracted(q, lam, slot):
+        return lam @ _forms_vector(q, slot)
+
+    k_qq_lam = jax.hessian(contracted)
+
+    def one_energy(q, ref):
+        return density(_forms_vector(q, ref["slot"]), ref)
+
+    def one_grad(q, ref):
+        k = _forms_vector(q, ref["slot"])
+        return w_k(k, ref) @ k_q(q, ref["slot"])
+
+    def one_hess(q, ref):
+        k = _forms_vector(q, ref["slot"])
+        J = k_q(q, ref["slot"])
+        lam = w_k(k, ref)
+        return J.T @ w_kk(k, ref) @ J + k_qq_lam(q, lam, ref["slot"])
+
+    # the modulus multiplies outside the compiled code, so it is not baked into it
+    def scaled(f):
+        jf = jax.jit(jax.vmap(f))
+
+        def run(*args):
+            return scale * jf(*args)
+
+        return run
+
+    energy, grad, hess = scaled(one_energy), scaled(one_grad), scaled(one_hess)
+    forms = jax.jit(jax.vmap(lambda q, slot: fundamental_forms(q[:18].reshape(6, 3), q[18:], slot)))
+    return energy, grad, hess, forms
