@@ -174,6 +174,19 @@ def main():
               f"{1e3 * np.percentile(per, 99.9):.3f} | {1e3 * max(per):.3f} | {latency} | "
               f"{2 * latency} |")
     print(f"\nbuckling decision latency: mean {np.mean(lat):.0f}, max {max(lat)} samples")
+    # the distribution over more trials, from the offline form (the same decision rule)
+    n = 10 if args.quick else 40
+    lats = []
+    for seed in range(n):
+        tr, _ = synthetic_trial(config=cfg, seed=200 + seed)
+        rf, _ = synthetic_trial(config=cfg, seed=200 + seed + 10_000_000, with_object=False)
+        det = BucklingDetector().fit(rf)
+        b = tr.segments()[0][2]
+        i, decided = det.locate(tr, 0, b)
+        lats.append(decided - i)
+    q = np.percentile(lats, [50, 90, 100])
+    print(f"over {n} more trials: median {q[0]:.0f}, 90th percentile {q[1]:.0f}, "
+          f"max {q[2]:.0f} samples")
 
 
 if __name__ == "__main__":

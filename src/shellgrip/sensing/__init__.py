@@ -18,7 +18,7 @@ Online, while the trial runs (same answers, events as soon as they are certain):
 Latencies: contact and release 14 samples (the 30-point centred window's forward half);
 passages 250 samples (half the 501-sample baseline median) after the spike, or the end of
 the idle phase with the relative insertion/removal rule; buckling when its change point is
-certain to 4 samples (about 100-200 samples on the synthetic trials; see docs/sensing.md).
+certain to 10 samples (about 50-80 samples on the synthetic trials; see docs/sensing.md).
 
 Modules: :mod:`.trial` (the trial file format, :class:`Trial`, reader, writers),
 :mod:`.signal` (MATLAB-faithful movmean, window slope, movmedian), :mod:`.reference`

@@ -317,7 +317,7 @@ class BucklingDetector(_Detector):
     def __init__(self, penalty: float | None = None, cost: str = "linear",
                  mask_fraction: float = 0.25, calibration_fraction: float = 0.01,
                  calibration_window: int = 250, window: int = 30, min_size: int = 2,
-                 certainty_tolerance: int = 4):
+                 certainty_tolerance: int = 10):
         if cost not in ("linear", "mean"):
             raise ValueError(f"cost must be 'linear' or 'mean', got {cost!r}")
         self.penalty = _check_pos("penalty", penalty, allow_none=True)
@@ -551,7 +551,7 @@ class DetectorSettings:
     calibration_fraction: float = 0.01
     calibration_window: int = 250
     min_size: int = 2
-    certainty_tolerance: int = 4
+    certainty_tolerance: int = 10
     passage_threshold_Pa: float | None = None
     k_sigma: float = 8.0
     min_threshold_Pa: float = 3 * ADC_COUNT_PA

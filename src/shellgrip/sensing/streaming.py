@@ -25,9 +25,9 @@ Decision latency (samples after the key point, ``decided_index - index``):
   (the first sample of the next phase, or ``finish()``);
   O(log w) per sample;
 * buckling: when the change point is certain to ``certainty_tolerance`` samples
-  (:class:`~shellgrip.sensing.detectors.BucklingDetector`): typically 100-200 samples,
-  measured in ``benchmarks/bench_sensing.py``; O(number of change candidates) per sample
-  until decided, nothing after.
+  (:class:`~shellgrip.sensing.detectors.BucklingDetector`), measured in
+  ``benchmarks/bench_sensing.py`` (median ~55 samples at 500 Hz); O(number of change
+  candidates) per sample until decided, nothing after.
 
 Exactness: every quantity is accumulated in the same order with the same floating-point
 operations as the offline code (prefix sums are sequential in both), so the events equal
