@@ -356,6 +356,11 @@ def parse_config(data: dict, source: str = "<toml>", base_dir: Path | None = Non
     net = 0.0
     for st in steps:
         net += st.volume if st.action == "deflate" else -st.volume
+        if system.syringe_start + net > pump.syringe_volume + 1e-12:
+            raise ConfigError(f"{source}: the syringe would hold "
+                              f"{(system.syringe_start + net) / ML:g} mL, more than its "
+                              f"{pump.syringe_volume / ML:g} mL ([pump].syringe_volume); "
+                              "start with less air ([system].syringe_start)")
         if net > safety.max_deflated + 1e-12:
             raise ConfigError(f"{source}: the sequence deflates {net / ML:g} mL net, more than "
                               f"[safety].max_deflated = {safety.max_deflated / ML:g} mL")

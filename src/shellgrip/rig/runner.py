@@ -250,6 +250,8 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
     out = Path(cfg.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     sim = None
+    if cfg.live_plot_s > 0:
+        import matplotlib.backends.backend_agg  # noqa: F401  (slow import: before any clock)
     if simulate:
         from shellgrip.rig.simrig import SimulatedRig
 
@@ -262,6 +264,7 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
     events: list[dict] = []
     files = [str(out)]
     pump = sensor = arm = writer = live = detection = None
+    pump_failed = False
     cams = []
     n_written = 0
     t_start = math.nan
@@ -330,8 +333,6 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                 "compressibility_correction": "SPEC section 7, Boyle, V0_system above"}
         writer = TrialWriter(out, extra_columns=extra_cols, metadata=meta)
         if cfg.live_plot_s > 0:
-            import matplotlib.backends.backend_agg  # noqa: F401  (import before the clock runs)
-
             live = LivePlotter(out, cfg, ref_curve)
             files += [str(live.plot.png), str(live.plot.html)]
 
@@ -415,8 +416,10 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                                f"{cfg.safety.p_max:g}] Pa at t={t - t_start:.2f} s")
 
         k = 0
-        begin_step(0, t_start)
+        if sim is not None:
+            sim.mark_trial_start(t_start)
         try:
+            begin_step(0, t_start)
             while not done and aborted is None:
                 now = clock.now()
                 pending.extend(sensor.read())
@@ -440,6 +443,10 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                     else:
                         net = net_base + sign * stp.volume
                         track.add(tp, net, stp.running, sign * st.rate)
+                        if not stp.running and stp.volume < 0.99 * st.volume:
+                            aborted = (f"pump stopped after {stp.volume / ML:.3g} mL of "
+                                       f"{st.volume / ML:g} mL ({stp.state}, flags "
+                                       f"{stp.flags!r}): syringe end or limit switch?")
                         if not stp.running:
                             phases.close(track.stop_time())
                             net_base = net
@@ -467,27 +474,60 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                     live.plot.maybe_render()
         except PumpError as exc:
             aborted = f"pump: {exc}"
+            pump_failed = True  # the driver has already tried to send stop
         except KeyboardInterrupt:
             aborted = "interrupted (Ctrl-C)"
         if aborted is not None:
             log(f"[rig] STOPPING: {aborted}")
-            pump.safe_stop()
             if arm is not None:
                 arm.stop()
-            t_now = clock.now()
-            if track.running[-1]:
-                track.add(t_now, track.volume_at(t_now), False, 0.0)
+            if not pump_failed:
+                pump.safe_stop()
+                try:  # where the plunger really stopped: the volumes up to now are known
+                    ta = clock.now()
+                    stp = pump.status(raise_on_stall=False)
+                    tp = 0.5 * (ta + clock.now())
+                    cur = cfg.steps[min(k, len(cfg.steps) - 1)]
+                    if cur.action != "idle" and pump_running:
+                        track.add(tp, net_base + sign * stp.volume, False, 0.0)
+                    else:
+                        track.add(tp, track.volume_at(tp), False, 0.0)
+                except PumpError:
+                    pump_failed = True
             if phases.end and phases.end[-1] is None:
-                phases.close(t_now)
-        pending.extend(sensor.read())
+                phases.close(clock.now())
+        # drain the samples still in flight up to the end of the sequence (or the abort)
+        t_last = min(t_final, track.t_known)
+        wall_end = time.monotonic() + 1.0
+        while time.monotonic() < wall_end:
+            got = sensor.read()
+            pending.extend(got)
+            if pending and pending[-1].t_device + dev_offset >= t_last:
+                break
         write_known(track.t_known)
+        if aborted is not None:
+            # samples after the last pump reading have no known syringe volume: they are
+            # kept, raw, in a side file instead of being given an invented volume
+            pending.extend(sensor.read())
+            if pending:
+                side = out.with_name(out.stem + "_unsynced.csv")
+                with open(side, "w") as fh:
+                    fh.write("# samples after the last pump reading (no syringe volume)\n"
+                             "t_s,p_Pa,adc_raw,seq\n")
+                    for smp in pending:
+                        t = smp.t_device + dev_offset - t_start
+                        p = float(counts_to_pressure(smp.counts, cal))
+                        fh.write(f"{t!r},{p!r},{smp.counts},{smp.seq}\n")
+                files.append(str(side))
+                log(f"[rig] {len(pending)} samples after the last pump reading -> {side}")
+                pending.clear()
         for e in detection.finish():
             d = _event_dict(e)
             events.append(d)
             log(f"[key point] {d['kind']} (final) at t={d.get('t_s', float('nan')):.2f} s")
     finally:
         truth = None
-        if pump is not None:
+        if pump is not None and not pump_failed:
             pump.safe_stop()
         if arm is not None:
             arm.stop()

@@ -253,13 +253,20 @@ class PressureSensor:
     def read(self, max_bytes: int = 65536) -> list[SensorSample]:
         """Samples that have arrived since the last call (may be empty; never blocks
         longer than the transport's read timeout)."""
-        # a real port reports its buffered bytes; pyserial's socket:// only says 0 or 1, so
-        # then ask for a large read that returns at the transport's (short) timeout
-        n = getattr(self.transport, "in_waiting", 0) or 0
-        data = self.transport.read(min(n if n > 1 else 4096, max_bytes))
-        if not data:
+        # wait (up to the transport's timeout) for the first byte and stamp the arrival
+        # then; then take whatever else is buffered without waiting (timeout 0), since a
+        # fixed-size read would wait for the full timeout and bias every timestamp late
+        first = self.transport.read(1)
+        if not first:
             return []
-        return self.parser.feed(data, self._now())
+        t_arrival = self._now()
+        old = self.transport.timeout
+        try:
+            self.transport.timeout = 0
+            rest = self.transport.read(max_bytes)
+        finally:
+            self.transport.timeout = old
+        return self.parser.feed(first + rest, t_arrival)
 
     def pressure(self, samples) -> np.ndarray:
         """Suction (Pa) of a list of samples under the current calibration."""

@@ -16,10 +16,9 @@ axisymmetric solver with ``use_solver = true``, or else the ILLUSTRATIVE cubic o
 :func:`~shellgrip.rig.twin.illustrative_buckling_curve` (labelled as such in the ground
 truth's ``pv_source``).
 
-Fault injection (``[simulate]``): ``pump_silent_at`` (the pump stops answering at that
-clock time), ``sensor_garbage_at`` (a burst of binary garbage), ``garbage_prob`` and
-``drop_prob`` (per-sample faults).  Clock times count from the simulation's start, which
-is before the autozero.
+Fault injection (``[simulate]``): ``pump_silent_at`` (the pump stops answering that many
+seconds after the trial's start), ``sensor_garbage_at`` (a burst of binary garbage),
+``garbage_prob`` and ``drop_prob`` (per-sample faults).
 """
 
 from __future__ import annotations
@@ -95,6 +94,8 @@ class SimulatedRig:
         self._cfg = cfg
         self.config = cfg
         self._stop = threading.Event()
+        self._trial_started = threading.Event()
+        self.t_trial = 0.0
         self._faults: threading.Thread | None = None
         self.faults_fired: list[tuple[str, float]] = []
 
@@ -111,8 +112,16 @@ class SimulatedRig:
             self._faults.start()
         return self
 
+    def mark_trial_start(self, t: float) -> None:
+        """The runner's trial start (clock time): fault times count from it."""
+        self.t_trial = t
+        self._trial_started.set()
+
     def _inject(self) -> None:
         s = self._cfg.simulate
+        while not self._trial_started.wait(0.01):
+            if self._stop.is_set():
+                return
         todo = []
         if s.pump_silent_at is not None:
             todo.append((s.pump_silent_at, "pump_silent", self.pump_server.go_silent))
@@ -120,7 +129,7 @@ class SimulatedRig:
             todo.append((s.sensor_garbage_at, "sensor_garbage", self.sensor_server.emit_garbage))
         todo.sort()
         while todo and not self._stop.is_set():
-            if self.clock.now() >= todo[0][0]:
+            if self.clock.now() >= self.t_trial + todo[0][0]:
                 t, name, f = todo.pop(0)
                 f()
                 self.faults_fired.append((name, self.clock.now()))
