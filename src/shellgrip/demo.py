@@ -129,12 +129,20 @@ def step_sensing(out: Path) -> dict:
     return demo_step(out)
 
 
+def step_rig(out: Path) -> dict:
+    """Simulated grasp trial through the device simulators and drivers (real sockets)."""
+    from shellgrip.rig.demo import demo_step
+
+    return demo_step(out)
+
+
 #: (name, function) in run order; later capabilities append their steps here
 STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("theory", step_theory),
     ("coating", step_coating),
     ("compressibility", step_compressibility),
     ("payload", step_payload),
+    ("rig", step_rig),
     ("sensing", step_sensing),
 ]
 
