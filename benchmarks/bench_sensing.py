@@ -161,8 +161,8 @@ def main():
     # (tens of ms with jax imported by shellgrip) do not land in the sample loop
     gc.collect()
     gc.freeze()
-    print("| seed | samples while deciding | mean per sample (ms) | p99.9 (ms) | worst (ms) | "
-          "latency (samples) | latency (ms at 500 Hz) |")
+    print("| seed | deflation samples until decided | mean per sample (ms) | p99.9 (ms) | "
+          "worst (ms) | latency (samples) | latency (ms at 500 Hz) |")
     print("|---|---|---|---|---|---|---|")
     lat = []
     for seed in range(3 if args.quick else 8):
