@@ -31,7 +31,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
-from shellgrip.axisym.model import AxisymModel
+from shellgrip.axisym.model import AxisymModel, cholesky_banded
 
 LOADS = ("follower", "dead")
 
@@ -76,15 +76,17 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
     """
     N = A.shape[0]
     try:
-        cf = sla.cho_factor(A, lower=True, check_finite=False)
+        cb = cholesky_banded(A)
     except sla.LinAlgError:
         raise SupportError("the harmonic stiffness is not positive definite: the supports "
                            "leave a rigid-body or mechanism mode") from None
     if dense is None:
         dense = N <= 40
     if not dense:
+        Bb = B
+
         def matvec(x):
-            return -sla.cho_solve(cf, B @ x, check_finite=False)
+            return -sla.cho_solve_banded((cb, False), Bb @ x, check_finite=False)
 
         op = LinearOperator((N, N), matvec=matvec, dtype=float)
         nev = min(max(k + 2, 4), N - 2)

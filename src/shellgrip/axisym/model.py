@@ -268,6 +268,27 @@ def _scatter_vector(fe, gidx, gsgn, n_dof):
     return f[:n_dof]
 
 
+def _weighted_gram(wt, B, F):
+    """sum_g wt[e, g] B[e, g]^T F[e, g] B[e, g]: (ne, k, k) from B (ne, ng, 18, k)."""
+    ne, ng, _, k = B.shape
+    FB = np.matmul(F, B).reshape(ne, ng * 18, k)
+    Bw = (B * wt[..., None, None]).reshape(ne, ng * 18, k)
+    return np.matmul(Bw.transpose(0, 2, 1), FB)
+
+
+def _axisym_jet_np(rv, zv):
+    """numpy twin of :func:`kinematics.axisymmetric_jet` for (..., 3) values/derivatives of
+    r and z: returns (..., 6, 3)."""
+    jet = np.zeros(rv.shape[:-1] + (6, 3))
+    jet[..., 0, 0], jet[..., 0, 2] = rv[..., 0], zv[..., 0]
+    jet[..., 1, 0], jet[..., 1, 2] = rv[..., 1], zv[..., 1]
+    jet[..., 2, 1] = rv[..., 0]
+    jet[..., 3, 0], jet[..., 3, 2] = rv[..., 2], zv[..., 2]
+    jet[..., 4, 1] = rv[..., 1]
+    jet[..., 5, 0] = -rv[..., 0]
+    return jet
+
+
 class AxisymModel:
     """A meridian mesh bound to its energy, volume and load kernels.
 
@@ -325,9 +346,7 @@ class AxisymModel:
             H, *_ = self._hermite(bd, self._branch_nodes(bd, qn))
             rv = np.einsum("egdk,ek->egd", bd.N, H[:, :4])
             zv = np.einsum("egdk,ek->egd", bd.N, H[:, 4:])
-            jet = kin.axisymmetric_jet(*(jnp.asarray(v) for v in (
-                rv[..., 0], rv[..., 1], rv[..., 2], zv[..., 0], zv[..., 1], zv[..., 2])))
-            out.append(np.moveaxis(np.asarray(jet), (0, 1), (-2, -1)))
+            out.append(_axisym_jet_np(rv, zv))
         return out
 
     def _state_chain(self, bd, qbn, gH, HH):
@@ -378,8 +397,7 @@ class AxisymModel:
             wt = TWO_PI * bd.w
             E += float(np.sum(wt * W.reshape(ne, ng)))
             gH = np.einsum("eg,egdk,egd->ek", wt, B, gd.reshape(ne, ng, 18))
-            HH = (np.einsum("eg,egdk,egdm,egml->ekl", wt, B, Qd.reshape(ne, ng, 18, 18), B,
-                            optimize=True) if hessian else None)
+            HH = _weighted_gram(wt, B, Qd.reshape(ne, ng, 18, 18)) if hessian else None
             ge, Ke = self._state_chain(bd, self._branch_nodes(bd, qn), gH, HH)
             gi, gs = self._gidx(bd, self.index, self.sign)
             g += _scatter_vector(ge, gi, gs, self.n_dof)
@@ -402,8 +420,7 @@ class AxisymModel:
             wt = TWO_PI * bd.w
             V += float(np.sum(wt * v.reshape(ne, ng)))
             gH = np.einsum("eg,egdk,egd->ek", wt, B, gv.reshape(ne, ng, 18))
-            HH = np.einsum("eg,egdk,egdm,egml->ekl", wt, B, hv.reshape(ne, ng, 18, 18), B,
-                           optimize=True)
+            HH = _weighted_gram(wt, B, hv.reshape(ne, ng, 18, 18))
             ge, Ke = self._state_chain(bd, self._branch_nodes(bd, qn), gH, HH)
             gi, gs = self._gidx(bd, self.index, self.sign)
             g += _scatter_vector(ge, gi, gs, self.n_dof)
@@ -467,9 +484,7 @@ class AxisymModel:
             Hz = np.stack([qb[e, 1], tz[e], qb[e + 1, 1], tz[e + 1]], -1)
             rv = np.einsum("egdk,ek->egd", bd.N, Hr)
             zv = np.einsum("egdk,ek->egd", bd.N, Hz)
-            jet = kin.axisymmetric_jet(*(jnp.asarray(v) for v in (
-                rv[..., 0], rv[..., 1], rv[..., 2], zv[..., 0], zv[..., 1], zv[..., 2])))
-            out.append(np.moveaxis(np.asarray(jet), (0, 1), (-2, -1)))
+            out.append(_axisym_jet_np(rv, zv))
         return out
 
     def point_initial_stress(self, dq):
@@ -516,14 +531,43 @@ class AxisymModel:
             t, nrm, lam = _node_frames(bd, self._branch_nodes(bd, qn))
             local = bd.elem_nodes - bd.elem_nodes[0, 0]
             T = _element_transform(t, nrm, lam, local)
-            Bc = np.einsum("egdk,ekl->egdl", Bc, T)
-            Bs = np.einsum("egdk,ekl->egdl", Bs, T)
+            Bc = np.matmul(Bc, T[:, None])
+            Bs = np.matmul(Bs, T[:, None])
             gi, gs = self._gidx(bd, index, sign)
             wt = fac * bd.w
             out = []
+            ne, ng = wt.shape
+            Bcw = (Bc * wt[..., None, None]).reshape(ne, ng * 18, 12)
+            Bsw = (Bs * wt[..., None, None]).reshape(ne, ng * 18, 12)
             for F in fl:
-                Ke = (np.einsum("eg,egai,egab,egbj->eij", wt, Bc, F, Bc, optimize=True)
-                      + np.einsum("eg,egai,egab,egbj->eij", wt, Bs, F, Bs, optimize=True))
+                FBc = np.matmul(F, Bc).reshape(ne, ng * 18, 12)
+                FBs = np.matmul(F, Bs).reshape(ne, ng * 18, 12)
+                Ke = (np.matmul(Bcw.transpose(0, 2, 1), FBc)
+                      + np.matmul(Bsw.transpose(0, 2, 1), FBs))
                 out.append(_scatter_matrix(Ke, gi, gs, nd))
             mats = out if mats is None else [m + o for m, o in zip(mats, out, strict=True)]
         return mats
+
+
+def bandwidth(A: np.ndarray) -> int:
+    """Half-bandwidth of a square matrix (largest |i - j| with A[i, j] != 0)."""
+    i, j = np.nonzero(A)
+    return int(np.abs(i - j).max()) if len(i) else 0
+
+
+def banded_upper(A: np.ndarray, u: int | None = None) -> np.ndarray:
+    """Upper banded storage (u + 1, N) of a symmetric matrix for scipy.linalg's *_banded."""
+    N = A.shape[0]
+    u = bandwidth(A) if u is None else u
+    ab = np.zeros((u + 1, N))
+    for k in range(u + 1):
+        ab[u - k, k:] = np.diagonal(A, k)
+    return ab
+
+
+def cholesky_banded(A: np.ndarray):
+    """Banded Cholesky factor of a symmetric matrix (scipy.linalg.cholesky_banded, upper);
+    raises numpy.linalg.LinAlgError when A is not positive definite."""
+    import scipy.linalg as sla
+
+    return sla.cholesky_banded(banded_upper(A), lower=False, check_finite=False)

@@ -1,0 +1,358 @@
+"""The closed gripper under volume control: axisymmetric P-V path and bifurcation checks.
+
+Unknowns: the axisymmetric state q (:class:`~shellgrip.axisym.model.AxisymModel` layout)
+and the cavity pressure P (Pa, > 0 in deflation, SPEC convention) as the Lagrange
+multiplier of the volume constraint.  Stationarity of L(q, P) = U(q) + P (V(q) - V_t):
+
+    grad U + P grad V = 0,        (V(q) - V(0)) / V0 = dVbar_target,
+
+solved by Newton on the bordered system [[K + P H_V, grad V], [grad V^T / V0, 0]] with a
+secant predictor, adaptive volume steps and cut-back (:mod:`shellgrip.solvers`).  V is the
+enclosed volume (the valve cap is fixed, so V(q) - V(0) is exact), V0 the design's cavity
+volume bounded by the mid-surfaces (SPEC section 4).
+
+At every converged point the stability of every harmonic n >= 1 is checked: the
+harmonic-n second variation of L, Q_n + P H_V,n, exact in the circumferential direction,
+must be positive definite (Cholesky).  The first volume at which some n loses it is the
+bifurcation into a non-axisymmetric shape; it is located by bisection on the path.  (The
+volume constraint does not act on n >= 1: a cos(n phi) perturbation leaves the volume
+unchanged to first order.)  The first local maximum of P along the path is reported as
+the first axisymmetric limit point (under pressure control the gripper would snap there).
+
+Film-shell contact: the gap between the film and the shell mid-surfaces minus half their
+thicknesses is monitored (:func:`contact_gap`) and the first volume with a non-positive
+gap is reported.  Contact is detected, not enforced: past that volume the axisymmetric
+path lets the film pass through the shell (a known limitation).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+from shellgrip.axisym.mesh import gripper_mesh
+from shellgrip.axisym.model import AxisymModel, cholesky_banded
+from shellgrip.solvers.continuation import bordered_matrix
+from shellgrip.solvers.newton import NewtonOptions, newton
+
+CSV_FIELDS = ("step", "dVbar", "P_Pa", "P_norm", "strain_energy_J", "iterations",
+              "unstable_n", "equator_dr_m", "film_centre_dz_m", "contact_gap_m")
+
+
+@dataclass(frozen=True)
+class DeflationOptions:
+    """Options of :func:`gripper_deflation`.
+
+    Attributes:
+        to: stroke |dVbar| at the end (SPEC section 4: 0.84).
+        harmonics: wave numbers checked for bifurcation (n >= 1).
+        shell_elements, film_elements: meridian elements (None: mesh defaults).
+        step, step_min, step_max: volume steps in dVbar.
+        check_bifurcation: run the harmonic checks.
+        bisections: bisection steps locating the first bifurcation.
+        stop_at_bifurcation: stop the path at the first bifurcation.
+    """
+
+    to: float = 0.84
+    harmonics: tuple = tuple(range(1, 13))
+    shell_elements: int | None = None
+    film_elements: int | None = None
+    step: float = 0.01
+    step_min: float = 1e-5
+    step_max: float = 0.025
+    check_bifurcation: bool = True
+    bisections: int = 10
+    stop_at_bifurcation: bool = False
+
+    def __post_init__(self):
+        if not 0 < self.to < 1:
+            raise ValueError(f"to (the stroke |dVbar|) must lie in (0, 1), got {self.to!r}")
+        if any(int(n) < 1 for n in self.harmonics):
+            raise ValueError(f"bifurcation harmonics must be >= 1, got {self.harmonics!r}")
+        if not 0 < self.step_min <= self.step <= self.step_max:
+            raise ValueError("need 0 < step_min <= step <= step_max, got "
+                             f"{self.step_min}, {self.step}, {self.step_max}")
+
+
+class GripperPath:
+    """The gripper model with its residual, tangent and checks (used by the driver)."""
+
+    def __init__(self, design, options: DeflationOptions):
+        self.design = design
+        self.opt = options
+        self.mesh = gripper_mesh(design, options.shell_elements, options.film_elements)
+        self.model = AxisymModel(self.mesh)
+        self.V0 = design.cavity_volume
+        self.E = design.shell.E
+        self.Pscale = self.E * design.hbar**3
+        self.Fscale = self.Pscale * design.R**2
+        q0 = np.zeros(self.model.n_dof)
+        self.Vref = self.model.volume_derivatives(q0)[0]
+        self.n = self.model.n_dof
+        self._cache = None
+
+    def split(self, y):
+        return y[: self.n], float(y[self.n])
+
+    def _eval(self, q):
+        """Energy and volume derivatives at q, cached for the last state (the residual and
+        the tangent of a Newton iteration share them)."""
+        key = q.tobytes()
+        if self._cache is None or self._cache[0] != key:
+            E, gU, K = self.model.energy_derivatives(q)
+            V, gV, HV = self.model.volume_derivatives(q)
+            self._cache = (key, (E, gU, K, V, gV, HV))
+        return self._cache[1]
+
+    def residual(self, y, target):
+        """Scaled residual; ``target`` is the stroke -dVbar (> 0 in deflation)."""
+        q, P = self.split(y)
+        _, gU, _, V, gV, _ = self._eval(q)
+        return np.append((gU + P * gV) / self.Fscale, (V - self.Vref) / self.V0 + target)
+
+    def tangent(self, y):
+        q, P = self.split(y)
+        _, _, K, _, gV, HV = self._eval(q)
+        return bordered_matrix((K + P * HV) / self.Fscale, gV / self.Fscale, gV / self.V0, 0.0)
+
+    def solve_at(self, y_guess, target):
+        # residuals are scaled (forces by E hbar^3 R^2, volume by V0): 1e-8 is far below
+        # any physical effect and above the round-off floor (~3e-9 seen on the default mesh)
+        opt = NewtonOptions(rtol=0.0, atol=2e-8, max_iter=14, line_search=True,
+                            max_backtracks=6)
+        return newton(lambda y: self.residual(y, target), self.tangent, y_guess, options=opt)
+
+    def unstable_harmonics(self, y, harmonics):
+        """Wave numbers whose second variation is not positive definite at state y."""
+        q, P = self.split(y)
+        forms = self.model.point_forms(q)
+        per_branch = [[F["Q"] + P * F["HV"]] for F in forms]
+        bad = []
+        for n in harmonics:
+            (A,) = self.model.harmonic_matrices(q, n, per_branch)
+            try:
+                cholesky_banded(A)
+            except sla.LinAlgError:
+                bad.append(int(n))
+        return bad
+
+    def observables(self, q):
+        """Equator radial displacement (m), film-centre axial displacement (m), contact gap."""
+        qn = self.model.node_values(q)
+        offs = self.mesh.node_offsets()
+        equator = qn[offs[1] - 1, 0]
+        centre = qn[offs[2] - 1, 1]
+        return float(equator), float(centre), contact_gap(self.model, q)
+
+
+def contact_gap(model: AxisymModel, q) -> float:
+    """Smallest distance between film and shell mid-surface meridians minus (h + t) / 2 (m).
+
+    Evaluated on the meridian Gauss points of the film against the shell's Gauss-point
+    polyline, excluding the region within two film thicknesses of the joint (where the two
+    meet by construction).  Negative means the surfaces overlap.
+    """
+    jets = model.jets(q)
+    shell = jets[0][..., 0, :].reshape(-1, 3)[:, [0, 2]]
+    film = jets[1][..., 0, :].reshape(-1, 3)[:, [0, 2]]
+    h = model.mesh.branches[0].h
+    t = model.mesh.branches[1].h
+    joint = shell[-1]
+    keep = np.linalg.norm(film - joint, axis=1) > 2.0 * (h + t)
+    if not np.any(keep):
+        return math.inf
+    f = film[keep]
+    a, b = shell[:-1], shell[1:]
+    ab = b - a
+    s = np.clip(np.einsum("pk,sk->ps", f, ab) - np.einsum("sk,sk->s", a, ab)[None, :], 0, None)
+    s = np.minimum(s / np.einsum("sk,sk->s", ab, ab)[None, :], 1.0)
+    closest = a[None] + s[..., None] * ab[None]
+    d = np.linalg.norm(f[:, None, :] - closest, axis=-1).min()
+    return float(d - 0.5 * (h + t))
+
+
+def gripper_deflation(design, options: DeflationOptions | None = None, *, out=None,
+                      log=None, resume: bool = False) -> dict:
+    """Trace the axisymmetric deflation; see the module docstring.
+
+    Args:
+        design: a :class:`shellgrip.design.GripperDesign`.
+        options: :class:`DeflationOptions`.
+        out: folder; ``pv_curve.csv`` (:data:`CSV_FIELDS`) is written row by row and
+            ``state.npz`` (the last converged state) after every step, so an interrupted
+            run keeps its curve and ``resume=True`` continues from the saved state.
+        log: callable(str) for progress lines (None: silent).
+
+    Returns:
+        dict with arrays ``dVbar``, ``P_Pa``, ``P_norm``, ``equator_dr_m``,
+        ``contact_gap_m``; events ``first_bifurcation`` ({dVbar, P_Pa, P_norm, n} or
+        None), ``first_limit_point`` ({dVbar, P_Pa, P_norm} or None), ``contact_start``
+        ({dVbar, P_Pa} or None); ``completed``, ``message``, ``mesh``, ``V0_m3``,
+        ``timings_s``.
+    """
+    opt = options or DeflationOptions()
+    t_start = time.perf_counter()
+    path = GripperPath(design, opt)
+    t_setup = time.perf_counter()
+    n = path.n
+    y = np.zeros(n + 1)
+    target = 0.0
+    rows = []
+    step_no = 0
+    writer = None
+    fh = None
+    folder = Path(out) if out is not None else None
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        csv_path = folder / "pv_curve.csv"
+        state_path = folder / "state.npz"
+        if resume and state_path.exists() and csv_path.exists():
+            st = np.load(state_path)
+            if st["y"].shape == y.shape:
+                y, target, step_no = st["y"], float(st["target"]), int(st["step"])
+                with open(csv_path, newline="") as f:
+                    rows = [r for r in csv.DictReader(f) if int(r["step"]) <= step_no]
+                rows = [{k: (float(v) if k not in ("unstable_n",) else v) for k, v in r.items()}
+                        for r in rows]
+        fh = open(csv_path, "w", newline="")
+        writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
+        writer.writeheader()
+        for r in rows:
+            writer.writerow(r)
+        fh.flush()
+
+    def record(y, target, iters, unstable):
+        nonlocal step_no
+        q, P = path.split(y)
+        E = path.model.energy_derivatives(q, hessian=False)[0]
+        eq, cz, gap = path.observables(q)
+        row = {"step": step_no, "dVbar": -target, "P_Pa": P, "P_norm": P / path.Pscale,
+               "strain_energy_J": E, "iterations": iters,
+               "unstable_n": " ".join(str(k) for k in unstable), "equator_dr_m": eq,
+               "film_centre_dz_m": cz, "contact_gap_m": gap}
+        rows.append(row)
+        if writer is not None:
+            writer.writerow(row)
+            fh.flush()
+            np.savez(folder / "state.npz", y=y, target=target, step=step_no)
+        step_no += 1
+        return row
+
+    bifurcation = None
+    message = "reached the end of the stroke"
+    completed = False
+    t_checks = 0.0
+    try:
+        if not rows:
+            record(y, 0.0, 0, [])
+        prev_y, prev_target = y.copy(), target
+        dv = opt.step
+        harmonics = [int(k) for k in opt.harmonics]
+        while target < opt.to - 1e-12:
+            dv = min(dv, opt.to - target)
+            new_target = target + dv
+            # secant predictor from the last two converged points
+            if target > prev_target:
+                guess = y + (y - prev_y) * (dv / (target - prev_target))
+            else:
+                guess = y.copy()
+            res = path.solve_at(guess, new_target)
+            if not res.converged:
+                res = path.solve_at(y.copy(), new_target)
+            if not res.converged:
+                dv *= 0.5
+                if dv < opt.step_min:
+                    message = (f"no convergence at dVbar = {-new_target:.5f} "
+                               f"(residuals {' '.join(f'{r:.2e}' for r in res.residual_norms)}); "
+                               "smaller DeflationOptions.step_min or a finer mesh may help")
+                    break
+                continue
+            unstable = []
+            if opt.check_bifurcation and bifurcation is None:
+                tc = time.perf_counter()
+                unstable = path.unstable_harmonics(res.x, harmonics)
+                if unstable:
+                    bifurcation = _locate_bifurcation(path, y, target, res.x, new_target,
+                                                      unstable, opt.bisections)
+                t_checks += time.perf_counter() - tc
+            prev_y, prev_target = y, target
+            y, target = res.x, new_target
+            row = record(y, target, res.iterations, unstable)
+            if log is not None:
+                log(f"step {row['step']:4d}  dVbar = {row['dVbar']:+.4f}  P = {row['P_Pa']:9.3f} Pa"
+                    f"  P_norm = {row['P_norm']:.4f}  iterations {res.iterations}"
+                    + (f"  unstable n = {unstable}" if unstable else ""))
+            if bifurcation is not None and opt.stop_at_bifurcation:
+                message = "stopped at the first bifurcation"
+                break
+            dv = min(opt.step_max, dv * (1.5 if res.iterations <= 3 else
+                                         (0.6 if res.iterations >= 7 else 1.0)))
+        else:
+            completed = True
+    finally:
+        if fh is not None:
+            fh.close()
+    dVbar = np.array([r["dVbar"] for r in rows])
+    P = np.array([r["P_Pa"] for r in rows])
+    gaps = np.array([r["contact_gap_m"] for r in rows])
+    limit = _first_limit_point(dVbar, P, path.Pscale)
+    contact = None
+    hit = np.nonzero(gaps <= 0)[0]
+    if len(hit):
+        i = hit[0]
+        contact = {"dVbar": float(dVbar[i]), "P_Pa": float(P[i])}
+    return {
+        "dVbar": dVbar, "P_Pa": P, "P_norm": P / path.Pscale,
+        "equator_dr_m": np.array([r["equator_dr_m"] for r in rows]),
+        "film_centre_dz_m": np.array([r["film_centre_dz_m"] for r in rows]),
+        "contact_gap_m": gaps,
+        "first_bifurcation": bifurcation, "first_limit_point": limit,
+        "contact_start": contact, "completed": completed, "message": message,
+        "mesh": {"shell_elements": path.mesh.branches[0].n_elements,
+                 "film_elements": path.mesh.branches[1].n_elements,
+                 "state_dofs": n, "harmonic_dofs": path.model.harmonic_dofs(2)[2]},
+        "V0_m3": path.V0, "E_Pa": path.E,
+        "timings_s": {"setup": t_setup - t_start, "bifurcation_checks": t_checks,
+                      "total": time.perf_counter() - t_start},
+    }
+
+
+def _locate_bifurcation(path, y_a, t_a, y_b, t_b, unstable, bisections):
+    """Bisect the volume between a stable (a) and an unstable (b) point."""
+    ns = sorted(unstable)
+    for _ in range(bisections):
+        tm = 0.5 * (t_a + t_b)
+        guess = y_a + (y_b - y_a) * ((tm - t_a) / (t_b - t_a))
+        res = path.solve_at(guess, tm)
+        if not res.converged:
+            break
+        bad = path.unstable_harmonics(res.x, ns)
+        if bad:
+            y_b, t_b, ns = res.x, tm, bad
+        else:
+            y_a, t_a = res.x, tm
+    Pa, Pb = path.split(y_a)[1], path.split(y_b)[1]
+    P = 0.5 * (Pa + Pb)
+    return {"dVbar": -0.5 * (t_a + t_b), "P_Pa": P, "P_norm": P / path.Pscale, "n": ns[0],
+            "unstable_n": ns, "dVbar_bracket": [-t_a, -t_b]}
+
+
+def _first_limit_point(dVbar, P, Pscale):
+    """First local maximum of P along the path (parabola through three points)."""
+    for i in range(1, len(P) - 1):
+        if P[i] > P[i - 1] and P[i] >= P[i + 1] and P[i] > 0:
+            x = -dVbar[i - 1: i + 2]
+            c = np.polyfit(x, P[i - 1: i + 2], 2)
+            if c[0] < 0:
+                xm = -c[1] / (2 * c[0])
+                pm = float(np.polyval(c, xm))
+            else:
+                xm, pm = x[1], float(P[i])
+            return {"dVbar": float(-xm), "P_Pa": pm, "P_norm": pm / Pscale}
+    return None

@@ -1,0 +1,78 @@
+"""``shellgrip deflate``: the gripper's P-V curve under volume control (SPEC section 4)."""
+
+from __future__ import annotations
+
+import math
+
+import typer
+
+from shellgrip.cli.common import clean_errors, echo, emit_json, quantity
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("deflate")
+    @clean_errors
+    def deflate_cmd(
+        hbar: float = typer.Option(0.052, help="shell h/R."),
+        tbar: float = typer.Option(0.048, help="film t/R."),
+        R: str = typer.Option("25mm", "--R", help="shell mid-surface radius (default unit mm)."),
+        solver: str = typer.Option("axisym", help="axisym (shell of revolution) or shell (3D)."),
+        to: float = typer.Option(0.84, help="stroke |dVbar| at the end."),
+        harmonics: str = typer.Option("1:12", help="wave numbers checked for bifurcation."),
+        no_bifurcation: bool = typer.Option(False, help="skip the harmonic checks."),
+        stop_at_bifurcation: bool = typer.Option(False, help="stop at the first bifurcation."),
+        mesh: str = typer.Option(None, help="SHELL,FILM meridian elements (axisym)."),
+        step: float = typer.Option(0.01, help="first volume step in dVbar."),
+        out: str = typer.Option(None, help="folder for pv_curve.csv, state.npz, deflate.json."),
+        resume: bool = typer.Option(False, help="continue an interrupted run in --out."),
+        quiet: bool = typer.Option(False, help="no progress lines."),
+        json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
+    ):
+        """Deflate by volume control; report the first bifurcation (dVbar, P, n) or limit point.
+
+        JSON fields: solver, hbar, tbar, E_Pa, V0_m3, dVbar, P_Pa, P_norm (= P/(E hbar^3)),
+        equator_dr_m, first_bifurcation (dVbar, P_Pa, P_norm, n), first_limit_point
+        (dVbar, P_Pa, P_norm), contact_start (dVbar, P_Pa), completed, message, mesh,
+        csv_path, timings_s.
+        """
+        from shellgrip.analysis.deflate import deflate
+        from shellgrip.cli.buckle import parse_harmonics
+        from shellgrip.design import GripperDesign
+
+        design = GripperDesign.from_normalized(hbar, tbar, R=quantity(R, "length", "mm", "--R"))
+        m = None
+        if mesh:
+            try:
+                m = tuple(int(v) for v in mesh.split(","))
+                if len(m) != 2 or min(m) < 3:
+                    raise ValueError
+            except ValueError:
+                raise typer.BadParameter(f"expected SHELL,FILM element counts >= 3, got {mesh!r}",
+                                         param_hint="--mesh") from None
+        log = None if quiet else (lambda s: echo(s, quiet=json_out))
+        res = deflate(design, solver=solver, to=to, out=out,
+                      harmonics=[n for n in parse_harmonics(harmonics) if n >= 1],
+                      check_bifurcation=not no_bifurcation,
+                      stop_at_bifurcation=stop_at_bifurcation, mesh=m, step=step,
+                      resume=resume, log=log)
+        if json_out:
+            emit_json(res.to_dict())
+            return
+        echo(f"{solver} deflation: hbar = {hbar}, tbar = {tbar}, V0 = {res.V0_m3 * 1e6:.4g} mL, "
+             f"{len(res.dVbar)} points; {res.message}")
+        b = res.first_bifurcation
+        if b:
+            echo(f"first bifurcation: n = {b['n']} at dVbar = {b['dVbar']:.4f}, "
+                 f"P = {b['P_Pa']:.4g} Pa (P/(E hbar^3) = {b['P_norm']:.4f})")
+        else:
+            echo("no bifurcation into a non-axisymmetric shape on the path")
+        lp = res.first_limit_point
+        if lp:
+            echo(f"first axisymmetric limit point: dVbar = {lp['dVbar']:.4f}, "
+                 f"P = {lp['P_Pa']:.4g} Pa")
+        if res.contact_start:
+            echo(f"film touches the shell at dVbar = {res.contact_start['dVbar']:.4f}")
+        if res.csv_path:
+            echo(f"curve: {res.csv_path}")
+        if not math.isfinite(float(res.P_Pa[-1])):
+            echo("warning: last pressure not finite")
