@@ -1,0 +1,657 @@
+"""Deflation of the closed gripper in 3D (SPEC sections 4 and 5): the ``solver="shell"`` path.
+
+The cavity volume is prescribed exactly, V(u) = V_target(t), with the pressure as the
+constraint's Lagrange multiplier, and the gripper is followed through its instabilities by
+
+* ``method="dynamic"``: HHT-alpha implicit dynamics (:mod:`shellgrip.solvers.dynamics`)
+  over the 20 s period, lumped mass from the rubbers' density, stiffness-proportional
+  Rayleigh damping beta = 0.01 s, steps adapted within [1e-4, 0.2] s; the kinetic and
+  strain energies are logged at every increment so that quasi-static conditions can be
+  checked (kinetic / strain << 1);
+* ``method="static"``: arc-length continuation of the static equilibrium in the
+  (displacement, prescribed volume) space (:func:`static_path`), which also traces the
+  unstable branches of a snap (the metrics then see the curve a volume-controlled
+  experiment sees, see :func:`shellgrip.analysis.regimes.resample_uniform`).
+
+The constraint is normalised, g = (V(u) - V_target) / V0, so the multiplier is lam = p V0
+with p the gauge pressure on the shell (outward positive); the reported pressure follows
+SPEC: P = -p > 0 in deflation (suction).  dVbar = (V - V0) / V0 with V0 the volume of the
+(imperfect) discrete mesh.
+
+Outputs, written as the run goes (``out`` folder): ``curve.csv`` (increment, time_s, dVbar,
+P_Pa, P_norm = P / (E hbar^3), kinetic_J, strain_J, iterations, dt_s), ``equator.npz``
+(reference and per-increment equator node positions, m), ``snapshots.pvd`` + ``vtu/*.vtu``
+(a ParaView time series of the deformed mesh), and at the end ``pv_curve.png`` (with the
+onset marked) and ``summary.json``.  A run that cannot converge stops with the reason in
+the summary and keeps what it has written.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from shellgrip.analysis import regimes
+from shellgrip.shell.gripper import GripperMesh, GripperModel, gripper_model
+
+METHODS = ("dynamic", "static", "arclength")  # "arclength" is a name for "static"
+CSV_FIELDS = ("increment", "time_s", "dVbar", "P_Pa", "P_norm", "kinetic_J", "strain_J",
+              "iterations", "dt_s")
+
+
+@dataclass(frozen=True)
+class Deflate3DOptions:
+    """Options of :func:`deflate3d` (SI; defaults from SPEC sections 4 and 5).
+
+    Attributes:
+        to: stroke |dVbar| at the end (0.84).
+        method: ``"dynamic"`` or ``"static"`` (arc-length).
+        mesh: :class:`~shellgrip.shell.gripper.GripperMesh` resolution.
+        imperfection: amplitude of each dome mode as a fraction of h (0.01); 0 = none.
+        imperfection_file: optional .npz replacing the dome modes
+            (:func:`shellgrip.shell.imperfections.file_imperfection`).
+        period: duration of the volume ramp (s) (dynamic).
+        dt_initial, dt_min, dt_max: time steps (s) (dynamic).
+        alpha: HHT alpha, default -1/3 (the most dissipative): the volume ramp starts
+            with a velocity jump that the exact constraint imposes at once, and with
+            alpha = -0.05 the resulting step-to-step ringing of the pressure decays only by
+            0.9 per step (measured on the coarse default design), at -1/3 by 0.5.
+        rayleigh_beta: stiffness-proportional damping (s).
+        max_iterations: Newton iterations per increment.
+        ds_initial, ds_max, ds_min: arc-length steps in |dVbar| units (static).
+        dv_step: resampling step of M_DC (dVbar); dc_threshold, cf_threshold: SPEC 0.15, 0.10.
+        snapshot_dv: |dVbar| between VTU snapshots.
+        rtol: Newton tolerance on the residual relative to the force scale E hbar^3 R^2.
+    """
+
+    to: float = 0.84
+    method: str = "dynamic"
+    mesh: GripperMesh = field(default_factory=GripperMesh)
+    imperfection: float = 0.01
+    imperfection_file: str | None = None
+    period: float = 20.0
+    dt_initial: float = 0.02
+    dt_min: float = 1e-4
+    dt_max: float = 0.2
+    alpha: float = -1.0 / 3.0
+    rayleigh_beta: float = 0.01
+    max_iterations: int = 15
+    ds_initial: float = 0.01
+    ds_max: float = 0.02
+    ds_min: float = 1e-5
+    dv_step: float = regimes.DV_STEP
+    dc_threshold: float = regimes.DC_THRESHOLD
+    cf_threshold: float = regimes.CF_THRESHOLD
+    snapshot_dv: float = 0.04
+    rtol: float = 1e-6
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.method == "arclength":
+            object.__setattr__(self, "method", "static")
+        if not (math.isfinite(self.to) and 0 < self.to < 1):
+            raise ValueError(f"stroke 'to' must be a |dVbar| in (0, 1), got {self.to!r}")
+        if not (math.isfinite(self.imperfection) and self.imperfection >= 0):
+            raise ValueError(f"imperfection must be a fraction of h >= 0, got "
+                             f"{self.imperfection!r}")
+        if not (self.period > 0):
+            raise ValueError(f"period must be > 0 s, got {self.period!r}")
+
+
+@dataclass(frozen=True)
+class Deflation3D:
+    """Result of :func:`deflate3d` (arrays per accepted increment, SI).
+
+    Attributes:
+        time: (K,) s; dVbar: (K,); P: (K,) suction (Pa); kinetic, strain: (K,) J;
+        iterations: (K,) Newton iterations; volume_error: (K,) |V - V_target| / V0.
+        equator: (K, m, 3) equator node positions (m); equator_reference: (m, 3) perfect.
+        regime, regime_name, M_DC, M_CF (at the end), M_CF_max (over the run), onset
+        (:class:`~shellgrip.analysis.regimes.Onset`), onset_nonaxisym_dVbar (first
+        increment with M_CF > 0.01: the 3D departure from axisymmetry).
+        stopped: None if the stroke was completed, else the reason.
+    """
+
+    design: object
+    options: Deflate3DOptions
+    time: np.ndarray
+    dVbar: np.ndarray
+    P: np.ndarray
+    kinetic: np.ndarray
+    strain: np.ndarray
+    iterations: np.ndarray
+    volume_error: np.ndarray
+    equator: np.ndarray
+    equator_reference: np.ndarray
+    regime: int
+    regime_name: str
+    M_DC: float
+    M_CF: float
+    M_CF_max: float
+    onset: regimes.Onset
+    onset_nonaxisym_dVbar: float
+    mesh: dict
+    imperfection: dict
+    timings: dict
+    elapsed_s: float
+    files: dict
+    stopped: str | None = None
+    V0: float = math.nan
+    final_u: np.ndarray | None = None
+    model: object = None
+
+    def final_points(self) -> np.ndarray:
+        """(n, 3) deformed vertex positions at the last increment (m)."""
+        return self.model.points(self.final_u)
+
+    @property
+    def increments(self) -> int:
+        return int(len(self.time) - 1)
+
+    def summary(self) -> dict:
+        """The JSON summary (field names of issue 5)."""
+        d = self.design
+        return {
+            "solver": "shell", "method": self.options.method,
+            "hbar": d.hbar, "tbar": d.tbar, "R_m": d.R, "h_m": d.h, "t_m": d.t,
+            "regime": self.regime, "regime_name": self.regime_name,
+            "M_DC": self.M_DC, "M_CF": self.M_CF, "M_CF_max": self.M_CF_max,
+            "onset_dVbar": self.onset.dVbar, "onset_P_Pa": self.onset.P,
+            "onset_method": self.onset.method,
+            "onset_nonaxisym_dVbar": self.onset_nonaxisym_dVbar,
+            "P_max_Pa": float(np.max(self.P)) if self.P.size else math.nan,
+            "dVbar_end": float(self.dVbar[-1]) if self.dVbar.size else math.nan,
+            "completed": self.stopped is None, "stopped": self.stopped,
+            "increments": self.increments, "elapsed_s": self.elapsed_s,
+            "timings_s": self.timings,
+            "kinetic_to_strain_max": _ke_ratio(self.kinetic, self.strain),
+            "volume_error_max": float(np.max(self.volume_error)) if self.volume_error.size
+            else math.nan,
+            "V0_m3": self.V0, "mesh": self.mesh, "imperfection": self.imperfection,
+            "thresholds": {"dc": self.options.dc_threshold, "cf": self.options.cf_threshold,
+                           "dv_step": self.options.dv_step},
+            "curve_csv": self.files.get("curve_csv"), "files": self.files,
+        }
+
+
+def _ke_ratio(kin, strain) -> float:
+    s = np.asarray(strain)
+    k = np.asarray(kin)
+    ok = s > 1e-3 * (s.max() if s.size else 0.0)
+    return float(np.max(k[ok] / s[ok])) if ok.any() else math.nan
+
+
+class _Writer:
+    """Writes a run's files as it goes (CSV flushed per increment, VTU at intervals)."""
+
+    def __init__(self, out: Path | None, model: GripperModel, snapshot_dv: float):
+        self.out = out
+        self.model = model
+        self.snapshot_dv = snapshot_dv
+        self.next_snapshot = 0.0
+        self.snapshots: list[tuple[float, str]] = []
+        self.files: dict = {}
+        if out is None:
+            return
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "vtu").mkdir(exist_ok=True)
+        self.csv_path = out / "curve.csv"
+        self._fh = open(self.csv_path, "w", newline="")
+        self._csv = csv.writer(self._fh)
+        self._csv.writerow(CSV_FIELDS)
+        self._fh.flush()
+        self.files = {"curve_csv": str(self.csv_path), "equator_npz": str(out / "equator.npz"),
+                      "pvd": str(out / "snapshots.pvd")}
+
+    def row(self, values) -> None:
+        if self.out is None:
+            return
+        self._csv.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in values])
+        self._fh.flush()
+
+    def maybe_snapshot(self, k: int, t: float, dv: float, u_free, P: float, force=False):
+        if self.out is None or (abs(dv) + 1e-12 < self.next_snapshot and not force):
+            return
+        from shellgrip.mesh.io import write_mesh
+
+        self.next_snapshot = abs(dv) + self.snapshot_dv
+        m = self.model
+        disp = m.points(u_free) - m.mesh.points
+        name = f"vtu/step_{k:05d}.vtu"
+        write_mesh(self.out / name, m.mesh, point_data={}, displacement=disp,
+                   cell_data={"part": m.part.astype(float)})
+        self.snapshots.append((t, name))
+        items = "\n".join(f'    <DataSet timestep="{tt:.6g}" part="0" file="{f}"/>'
+                          for tt, f in self.snapshots)
+        (self.out / "snapshots.pvd").write_text(
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+            f"  <Collection>\n{items}\n  </Collection>\n</VTKFile>\n")
+
+    def equator(self, ref, eq_list, dv_list):
+        if self.out is None:
+            return
+        np.savez(self.out / "equator.npz", reference=ref, positions=np.array(eq_list),
+                 dVbar=np.array(dv_list))
+
+    def close(self):
+        if self.out is not None:
+            self._fh.close()
+
+
+def build_model(design, options: Deflate3DOptions):
+    """(GripperModel, Imperfection) for a design: imperfections computed on the perfect
+    mesh, then the imperfect (stress-free) model."""
+    from shellgrip.shell import imperfections as imp
+
+    perfect = gripper_model(design, options.mesh)
+    if options.imperfection_file:
+        seed = imp.file_imperfection(options.imperfection_file, perfect.mesh, design.h,
+                                     options.imperfection or 0.01)
+    elif options.imperfection > 0:
+        seed = imp.dome_mode_imperfection(design, perfect.mesh, perfect.part,
+                                          options.imperfection, options.imperfection)
+    else:
+        return perfect, imp.no_imperfection(perfect.mesh)
+    return gripper_model(design, options.mesh, imperfection=seed.offsets), seed
+
+
+class _Timer:
+    def __init__(self):
+        self.t = {"assembly_s": 0.0, "volume_s": 0.0, "output_s": 0.0}
+
+    def wrap(self, key, func):
+        def f(*a):
+            t0 = time.perf_counter()
+            try:
+                return func(*a)
+            finally:
+                self.t[key] += time.perf_counter() - t0
+        return f
+
+
+def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
+              progress=None) -> Deflation3D:
+    """Deflate ``design`` (a GripperDesign) to dVbar = -options.to in 3D.
+
+    Args:
+        out: output folder (None: nothing written).
+        progress: callable(str) for one line per increment; None prints to stderr when it
+            is a TTY, False silences it.
+    """
+    from shellgrip.jaxconfig import ensure_x64
+
+    ensure_x64()
+    t_start = time.perf_counter()
+    if progress is None:
+        progress = (lambda s: print(s, file=sys.stderr, flush=True)) if sys.stderr.isatty() \
+            else False
+    out = Path(out) if out is not None else None
+    t0 = time.perf_counter()
+    model, seed = build_model(design, options)
+    t_setup = time.perf_counter() - t0
+    timer = _Timer()
+    writer = _Writer(out, model, options.snapshot_dv)
+    eq_ref = model.perfect_points[model.equator]
+    rec = {"t": [], "dv": [], "P": [], "ke": [], "se": [], "it": [], "verr": [], "eq": []}
+    E = design.shell.E
+    p_scale = E * design.hbar ** 3
+
+    def log_state(k, t, u, lam, kin, it, dt, target):
+        t1 = time.perf_counter()
+        V = model.volume(u)
+        dv = (V - model.V0) / model.V0
+        P = -lam / model.V0
+        se = model.strain_energy(u)
+        rec["t"].append(t)
+        rec["dv"].append(dv)
+        rec["P"].append(P)
+        rec["ke"].append(kin)
+        rec["se"].append(se)
+        rec["it"].append(it)
+        rec["verr"].append(abs(V - target) / model.V0)
+        rec["eq"].append(model.points(u)[model.equator])
+        writer.row([k, float(t), float(dv), float(P), float(P / p_scale), float(kin),
+                    float(se), it, float(dt)])
+        writer.maybe_snapshot(k, t, dv, u, P)
+        if k % 10 == 0:
+            writer.equator(eq_ref, rec["eq"], rec["dv"])
+        timer.t["output_s"] += time.perf_counter() - t1
+        if progress:
+            progress(f"[deflate3d] inc {k:4d}  t = {t:7.3f} s  dVbar = {dv:+.4f}  "
+                     f"P = {P:9.2f} Pa  Newton {it}")
+
+    stopped = None
+    t_path = time.perf_counter()
+    u_end = None
+    try:
+        if options.method == "dynamic":
+            u_end = _run_dynamic(model, options, timer, log_state)
+        else:
+            u_end = _run_static(model, options, timer, log_state, p_scale)
+    except _PathStopped as exc:
+        stopped = str(exc)
+        u_end = exc.u
+        if progress:
+            progress(f"[deflate3d] stopped: {stopped}")
+    t_path = time.perf_counter() - t_path
+    writer.equator(eq_ref, rec["eq"], rec["dv"])
+    timings = dict(timer.t)
+    timings["imperfection_setup_s"] = seed.setup_s
+    timings["model_setup_s"] = t_setup - seed.setup_s
+    timings["path_s"] = t_path
+    timings["linear_solve_and_other_s"] = t_path - sum(timer.t.values())
+    arr = {k: np.array(v) for k, v in rec.items()}
+    metrics = _metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options)
+    elapsed = time.perf_counter() - t_start
+    files = dict(writer.files)
+    res = Deflation3D(
+        design=design, options=options, time=arr["t"], dVbar=arr["dv"], P=arr["P"],
+        kinetic=arr["ke"], strain=arr["se"], iterations=arr["it"], volume_error=arr["verr"],
+        equator=arr["eq"], equator_reference=eq_ref, mesh={
+            **options.mesh.to_dict(), "n_points": model.mesh.n_points,
+            "n_triangles": model.mesh.n_triangles, "n_free_dofs": model.n_free},
+        imperfection=seed.to_dict(), timings=timings, elapsed_s=elapsed, files=files,
+        stopped=stopped, V0=model.V0, final_u=u_end, model=model, **metrics)
+    if out is not None:
+        if u_end is not None and rec["t"]:
+            writer.maybe_snapshot(len(rec["t"]) - 1, rec["t"][-1], rec["dv"][-1], u_end, 0.0,
+                                  force=True)
+        writer.close()
+        png = out / "pv_curve.png"
+        try:
+            plot_pv(res, png)
+            files["pv_png"] = str(png)
+        except ValueError:  # too short a curve to plot metrics on
+            pass
+        files["summary_json"] = str(out / "summary.json")
+        res = replace(res, files=files)
+        (out / "summary.json").write_text(json.dumps(_clean(res.summary()), indent=2))
+    return res
+
+
+def _clean(o):
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, np.generic):
+        return _clean(o.item())
+    return o
+
+
+def _metrics(dv, P, eq, eq_ref, options) -> dict:
+    nan = math.nan
+    none = regimes.Onset(nan, nan, "none")
+    if dv.size < 2 or abs(dv[-1]) < 2 * options.dv_step:
+        return {"regime": 0, "regime_name": "undetermined (curve too short)", "M_DC": nan,
+                "M_CF": nan, "M_CF_max": nan, "onset": none, "onset_nonaxisym_dVbar": nan}
+    m_dc, _ = regimes.drop_metric(dv, P, options.dv_step)
+    cf = np.array([regimes.ovalisation(eq_ref, e).M_CF for e in eq])
+    m_cf = float(cf[-1])
+    reg = regimes.classify(m_dc, m_cf, options.dc_threshold, options.cf_threshold)
+    onset = regimes.detect_onset(dv, P, options.dv_step, options.dc_threshold)
+    hit = np.flatnonzero(cf > 0.01)
+    return {"regime": int(reg), "regime_name": reg.label, "M_DC": float(m_dc), "M_CF": m_cf,
+            "M_CF_max": float(cf.max()), "onset": onset,
+            "onset_nonaxisym_dVbar": float(dv[hit[0]]) if hit.size else nan}
+
+
+class _PathStopped(RuntimeError):
+    def __init__(self, message, u):
+        super().__init__(message)
+        self.u = u
+
+
+def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_state):
+    from shellgrip.solvers.dynamics import DynamicsError, DynamicsOptions, DynamicsSystem, integrate
+
+    V0 = model.V0
+    rate = -o.to * V0 / o.period
+
+    def target(t):
+        return V0 + rate * min(t, o.period)
+
+    def constraint(u, t):
+        V, dV, H = model.volume_derivatives(u)
+        return (V - target(t)) / V0, dV / V0, H / V0
+
+    system = DynamicsSystem(mass=model.free_mass(),
+                            internal=timer.wrap("assembly_s", model.internal),
+                            energy=None, constraint=timer.wrap("volume_s", constraint))
+    d = model.design
+    f_scale = d.shell.E * d.hbar ** 3 * d.R ** 2
+    dopt = DynamicsOptions(t_end=o.period, dt_initial=o.dt_initial, dt_min=o.dt_min,
+                           dt_max=o.dt_max, alpha=o.alpha, rayleigh_beta=o.rayleigh_beta,
+                           rtol=o.rtol, atol=o.rtol * f_scale, max_iterations=o.max_iterations)
+    u0 = np.zeros(model.n_free)
+    log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)
+    last = {"u": u0}
+
+    def on_step(info):
+        last["u"] = info["u"]
+        log_state(info["step"], info["t"], info["u"], info["lam"], info["kinetic"],
+                  info["iterations"], info["dt"], target(info["t"]))
+
+    try:
+        integrate(system, u0, dopt, on_step=on_step, keep_every=10**9)
+    except DynamicsError as exc:
+        raise _PathStopped(str(exc), last["u"]) from None
+    return last["u"]
+
+
+def _bordered_lu(Kt, dg):
+    """splu of [[Kt, -dg], [dg^T, 0]] (the volume-bordered tangent; nonsingular at the
+    pressure limit points that volume control passes)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    col = sp.csc_matrix(-dg.reshape(-1, 1))
+    row = sp.csr_matrix(dg.reshape(1, -1))
+    A = sp.bmat([[Kt, col], [row, None]], format="csc")
+    return spla.splu(A, permc_spec="MMD_AT_PLUS_A")
+
+
+def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None = None,
+                log_state=None):
+    """Arc-length continuation of the static equilibrium under prescribed volume.
+
+    Unknowns (u, lam, tau): f_int(u) - lam dg(u) = 0, g(u) = (V(u) - V0) / V0 = tau, and the
+    arc-length condition |du|^2 / L^2 + dtau^2 = ds^2 per step (L = |du/dtau| of the
+    first tangent, so both terms weigh alike).  Each Newton correction solves the
+    volume-bordered tangent twice (block elimination of the arc-length row); the
+    predictor follows the tangent with the orientation of the previous step, so the path
+    turns around volume limit points (snap-back) instead of jumping.  The last step lands
+    on tau = -o.to by plain volume control.  Returns the final free DOF vector.
+    """
+    timer = timer or _Timer()
+    V0 = model.V0
+    n = model.n_free
+    d = model.design
+    f_scale = d.shell.E * d.hbar ** 3 * d.R ** 2
+    internal = timer.wrap("assembly_s", model.internal)
+    volume = timer.wrap("volume_s", model.volume_derivatives)
+
+    def state(u, lam, tau):
+        f, K = internal(u)
+        V, dV, H = volume(u)
+        g, dg, Hg = (V - V0) / V0, dV / V0, H / V0
+        r = f - lam * dg
+        return r, g - tau, (K - lam * Hg).tocsc(), dg
+
+    def tangent(u, lam, tau):
+        _, _, Kt, dg = state(u, lam, tau)
+        lu = _bordered_lu(Kt, dg)
+        e = np.zeros(n + 1)
+        e[-1] = 1.0
+        z = lu.solve(e)
+        return z[:n], z[n]
+
+    u = np.zeros(n)
+    lam = 0.0
+    tau = 0.0
+    if log_state:
+        log_state(0, 0.0, u, lam, 0.0, 0, 0.0, V0)
+    tu, tl = tangent(u, lam, tau)
+    L = max(np.linalg.norm(tu), 1e-300)
+    ds = o.ds_initial * math.sqrt(2.0)
+    prev = (np.zeros(n), -1.0)  # orientation: deflate first
+    s_total = 0.0
+    k = 0
+    final = False
+    while True:
+        norm_t = math.sqrt(1.0 + (np.linalg.norm(tu) / L) ** 2)
+        sign = 1.0 if (prev[0] @ tu) / L**2 + prev[1] >= 0 else -1.0
+        dtau = sign * ds / norm_t
+        final = tau + dtau <= -o.to
+        if final:  # land on the end of the stroke by volume control
+            dtau = -o.to - tau
+        u1 = u + dtau * tu
+        l1 = lam + dtau * tl
+        t1 = tau + dtau
+        du_step, dtau_step = u1 - u, dtau
+        ok = False
+        history = []
+        for it in range(1, o.max_iterations + 1):
+            r, c1, Kt, dg = state(u1, l1, t1)
+            rn = float(np.linalg.norm(r))
+            history.append(rn)
+            c2 = (du_step @ du_step) / L**2 + dtau_step**2 - ds**2
+            if rn <= o.rtol * f_scale and abs(c1) <= 1e-12 and (final or abs(c2) <= 1e-8 * ds**2):
+                ok = it > 1 or rn == 0.0
+                if ok:
+                    break
+            lu = _bordered_lu(Kt, dg)
+            rhs = -np.concatenate([r, [c1]])
+            z1 = lu.solve(rhs)
+            if final:
+                dt_corr = 0.0
+            else:
+                e = np.zeros(n + 1)
+                e[-1] = 1.0
+                z2 = lu.solve(e)
+                a_u = 2.0 * du_step / L**2
+                den = a_u @ z2[:n] + 2.0 * dtau_step
+                if den == 0 or not math.isfinite(den):
+                    break
+                dt_corr = (-c2 - a_u @ z1[:n]) / den
+                z1 = z1 + dt_corr * z2
+            if not np.all(np.isfinite(z1)):
+                break
+            u1 = u1 + z1[:n]
+            l1 = l1 + z1[n]
+            t1 = t1 + dt_corr
+            du_step, dtau_step = u1 - u, t1 - tau
+        if not ok:
+            if ds <= o.ds_min * (1 + 1e-9):
+                raise _PathStopped(
+                    f"arc-length step did not converge at dVbar = {tau:.5f} with ds = "
+                    f"ds_min = {ds:.2e}; residual history {[f'{h:.2e}' for h in history]}; "
+                    "try a smaller ds_min or the dynamic method", u)
+            ds = max(o.ds_min, 0.5 * ds)
+            continue
+        k += 1
+        s_total += ds
+        prev = (u1 - u, t1 - tau)
+        u, lam, tau = u1, l1, t1
+        if log_state:
+            log_state(k, s_total, u, lam, 0.0, it, ds, V0 * (1.0 + tau))
+        if final:
+            return u
+        tu, tl = tangent(u, lam, tau)
+        if it <= 4:
+            ds = min(o.ds_max * math.sqrt(2.0), 1.5 * ds)
+
+
+def _run_static(model, o, timer, log_state, p_scale):
+    return static_path(model, o, timer, log_state)
+
+
+def plot_pv(res: Deflation3D, path) -> None:
+    """P-V curve (P vs -dVbar) with the onset marked, and the equator ovalisation."""
+    from shellgrip.plots import new_figure, save
+
+    fig, (a1, a2) = new_figure(1, 2, figsize=(11, 4.2))
+    a1.plot(-res.dVbar, res.P, "-", lw=1.2, label=f"3D shell ({res.options.method})")
+    if res.dVbar.size > 2 and abs(res.dVbar[-1]) > 2 * res.options.dv_step:
+        v, p = regimes.resample_uniform(res.dVbar, res.P, res.options.dv_step)
+        a1.plot(-v, p, ".", ms=3, color="0.5", label=f"resampled ({res.options.dv_step})")
+    if math.isfinite(res.onset.dVbar):
+        a1.plot([-res.onset.dVbar], [res.onset.P], "o", color="C3", ms=8,
+                label=f"onset ({res.onset.method}) dVbar = {res.onset.dVbar:.3f}")
+    a1.set_xlabel("-dV / V0")
+    a1.set_ylabel("suction P (Pa)")
+    a1.set_title(f"hbar = {res.design.hbar:.3g}, tbar = {res.design.tbar:.3g}: "
+                 f"regime {res.regime} ({res.regime_name})", fontsize=9)
+    a1.legend(fontsize=8)
+    if res.equator.size:
+        cf = [regimes.ovalisation(res.equator_reference, e).M_CF for e in res.equator]
+        a2.plot(-res.dVbar, cf)
+        a2.axhline(res.options.cf_threshold, color="k", ls=":", label="M_CF threshold")
+        a2.set_xlabel("-dV / V0")
+        a2.set_ylabel("equator ovalisation M_CF")
+        a2.legend(fontsize=8)
+    save(fig, path)
+
+
+def plot_shape(res: Deflation3D, path, title: str | None = None) -> None:
+    """The deformed gripper at the last increment (shell grey, film blue), two views."""
+    from shellgrip.plots import new_figure, save
+
+    fig, _ = new_figure(1, 2, figsize=(10, 4.6))
+    for ax in fig.axes:
+        ax.remove()
+    x = res.final_points() * 1e3
+    tri = res.model.mesh.triangles
+    colours = np.where(res.model.part == 0, "0.7", "tab:blue")
+    for i, (elev, azim) in enumerate(((25, -60), (90, -90))):
+        ax = fig.add_subplot(1, 2, i + 1, projection="3d")
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+        poly = Poly3DCollection(x[tri], facecolors=colours, edgecolors="k", linewidths=0.15)
+        ax.add_collection3d(poly)
+        lim = res.design.R * 1e3
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_zlim(-lim, lim)
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+        ax.set_zlabel("z (mm)")
+    fig.suptitle(title or f"deformed at dVbar = {res.dVbar[-1]:.3f}: regime {res.regime} "
+                 f"({res.regime_name}), M_CF = {res.M_CF:.3f}", fontsize=10)
+    save(fig, path)
+
+
+#: the demo's mesh: coarse (stated in its output), chosen to fit the demo's time budget
+DEMO_MESH = GripperMesh(16, 4, 3)
+
+
+def demo_step(out: Path) -> dict:
+    """Default design deflated to dVbar = -0.84 in 3D on a coarse mesh (DEMO_MESH):
+    P-V curve and deformed shape.  Coarse: the onset and M_CF are not mesh-converged
+    (docs/deflation.md gives the converged values)."""
+    folder = Path(out) / "deflate3d"
+    from shellgrip.design import GripperDesign
+
+    opt = Deflate3DOptions(mesh=DEMO_MESH)
+    res = deflate3d(GripperDesign(), opt, out=folder, progress=False)
+    png = folder / "deformed_shape.png"
+    plot_shape(res, png)
+    s = res.summary()
+    return {"mesh": s["mesh"], "mesh_note": "coarse demo mesh, not converged",
+            "regime": s["regime"], "regime_name": s["regime_name"], "M_DC": s["M_DC"],
+            "M_CF": s["M_CF"], "onset_dVbar": s["onset_dVbar"], "onset_P_Pa": s["onset_P_Pa"],
+            "increments": s["increments"], "completed": s["completed"],
+            "files": [s["files"].get("pv_png"), str(png), s["files"].get("pvd"),
+                      s["curve_csv"]]}

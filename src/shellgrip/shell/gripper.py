@@ -1,0 +1,415 @@
+"""The closed gripper as one discrete shell: hemisphere + film, two materials, a crease.
+
+:func:`gripper_model` turns a :class:`~shellgrip.design.GripperDesign` into a
+:class:`GripperModel`: the closed mid-surface mesh of :func:`shellgrip.mesh.gripper_mesh`
+(shell triangles ``part == 0``, film triangles ``part == 1``), a
+:class:`CompositeShellModel` (the rotation-free Kirchhoff-Love shell of
+:mod:`shellgrip.shell.model`, with one material and thickness per part), the clamped valve
+region, the lumped mass and the cavity volume.
+
+Multi-material support is composed here, without changing :class:`ShellModel`: the
+composite evaluates one jitted element kernel per material on its own elements and
+assembles them into the same global vectors and CSR pattern.
+
+The crease.  Shell and film meet at a right angle along the equator.  The element's rest
+curvature ``B`` there is a concentrated fold, |kappa| ~ 1/l_edge, and the exact
+through-thickness metric G(zeta) = A + 2 zeta B degenerates once h |kappa| ~ 1 (already at
+n_circ = 64 for the default h = 1.3 mm).  Elements with an edge on the equator therefore use
+the *Koiter-shifted* density (:func:`make_gripper_density`): the strain at height zeta is
+measured from the rest metric, g(zeta) - G(zeta) ~ (a - A) + 2 zeta (b - B), with the
+density evaluated as W(tr(A^-1 g), det g / det A), g = a + 2 zeta (b - B).  It is the
+standard Koiter approximation (exact to O(h kappa_0) in the bending stiffness, the same
+order the element already neglects by integrating over the mid-surface area) and it stays
+well defined for any rest fold.  Every other element uses the exact density of
+:mod:`shellgrip.shell.element` (the same kernel, switched per element by a flag).
+
+DOF layout: that of :class:`~shellgrip.shell.model.ShellModel` (3 per vertex, then one
+angle per edge); the dynamics run on the free DOFs only (``model.free``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+
+from shellgrip.mesh.core import Mesh
+from shellgrip.shell.model import ShellModel, Supports
+
+
+def _forms6(q, slot):
+    """(a11, a12, a22, b11, b12, b22) of one element from its 21-vector ``q``."""
+    import jax.numpy as jnp
+
+    from shellgrip.shell.element import fundamental_forms
+
+    a, b, _ = fundamental_forms(q[:18].reshape(6, 3), q[18:], slot)
+    return jnp.array([a[0, 0], a[0, 1], a[1, 1], b[0, 0], 0.5 * (b[0, 1] + b[1, 0]), b[1, 1]])
+
+
+def make_gripper_density(material, n_thickness: int = 3):
+    """Element density ``density(k, ref) -> J`` of the six form components ``k``, exact or
+    Koiter-shifted per element by the flag ``ref["shift"]`` (0 or 1).
+
+    With s = ref["shift"], at height zeta the deformed and rest metrics are
+    g = a + 2 zeta (b - s B) and G = A + 2 zeta (1 - s) B, and the energy per unit
+    reference volume is W(tr(G^-1 g), det g / det G).  s = 0 is the exact thin-shell
+    density of :func:`shellgrip.shell.element.make_density` (without the third form);
+    s = 1 measures the strain from the rest metric (see the module doc), harmless for a
+    sharp rest fold B.  One kernel serves both kinds, so a material compiles once.
+    """
+    import jax.numpy as jnp
+
+    from shellgrip.shell.element import thickness_rule
+    from shellgrip.shell.material import shell_energy_density
+
+    zq, wq = thickness_rule(n_thickness)
+
+    def inv2(m):
+        det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+        return jnp.array([[m[1, 1], -m[0, 1]], [-m[1, 0], m[0, 0]]]) / det, det
+
+    def density(k, ref):
+        a = jnp.array([[k[0], k[1]], [k[1], k[2]]])
+        b = jnp.array([[k[3], k[4]], [k[4], k[5]]])
+        A, B, h, s = ref["A"], ref["B"], ref["h"], ref["shift"]
+        total = 0.0
+        for zk, wk in zip(zq, wq, strict=True):
+            zeta = zk * h
+            g = a + 2.0 * zeta * (b - s * B)
+            Ginv, detG = inv2(A + 2.0 * zeta * (1.0 - s) * B)
+            detg = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
+            total = total + wk * shell_energy_density(material, jnp.sum(Ginv * g.T),
+                                                      detg / detG)
+        return ref["area"] * h * total
+
+    return density
+
+
+def batched_kernels(density, scale: float = 1.0):
+    """Jitted, element-vmapped (energy, gradient, Hessian) of ``scale * density(k(q), ref)``
+    for (m, 21) element vectors and the batched ``ref``.
+
+    The Hessian is forward-over-reverse (``jacfwd(grad)``) of the whole element energy:
+    measured 4-7 times faster per call on this problem than chaining by hand through the
+    six form components (whose second derivative then dominates), for a longer compile
+    that the persistent compilation cache pays once.
+    """
+    import jax
+
+    def flat(q, ref):
+        return scale * density(_forms6(q, ref["slot"]), ref)
+
+    grad = jax.grad(flat)
+    return (jax.jit(jax.vmap(flat)), jax.jit(jax.vmap(grad)),
+            jax.jit(jax.vmap(jax.jacfwd(grad))))
+
+
+def _chunk_size(m: int) -> int:
+    # fixed power-of-two batch sizes: each kernel compiles for few shapes, and the
+    # persistent compilation cache serves them to later runs
+    return min(2048, 1 << max(int(np.ceil(np.log2(max(m, 1)))), 6))
+
+
+@dataclass(frozen=True, eq=False)
+class CompositeShellModel(ShellModel):
+    """A :class:`ShellModel` with a material per element group.
+
+    Attributes (in addition to ShellModel's; ``material`` is unused when ``materials`` is
+    given):
+        materials: tuple of shell materials.
+        part: (m,) index into ``materials`` per triangle.
+        shifted: (m,) bool, elements evaluated with the Koiter-shifted kernel
+            (:func:`make_gripper_density`); default none.
+    """
+
+    materials: tuple = ()
+    part: np.ndarray | None = None
+    shifted: np.ndarray | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        m = self.mesh.n_triangles
+        mats = tuple(self.materials) or (self.material,)
+        part = np.zeros(m, np.int64) if self.part is None else np.asarray(self.part, np.int64)
+        if part.shape != (m,):
+            raise ValueError(f"part must have shape ({m},) (one entry per triangle), "
+                             f"got {part.shape}")
+        if part.min() < 0 or part.max() >= len(mats):
+            raise ValueError(f"part indexes materials 0..{len(mats) - 1}, got values "
+                             f"{part.min()}..{part.max()}")
+        if self.third_form:
+            raise ValueError("CompositeShellModel does not implement third_form")
+        sh = np.zeros(m, bool) if self.shifted is None else np.asarray(self.shifted, bool)
+        if sh.shape != (m,):
+            raise ValueError(f"shifted must have shape ({m},), got {sh.shape}")
+        object.__setattr__(self, "materials", mats)
+        object.__setattr__(self, "part", part)
+        object.__setattr__(self, "shifted", sh)
+
+    @cached_property
+    def groups(self) -> list[tuple[int, np.ndarray]]:
+        """(material index, element indices) of every non-empty material group."""
+        return [(k, np.flatnonzero(self.part == k)) for k in range(len(self.materials))
+                if np.any(self.part == k)]
+
+    @cached_property
+    def _group_kernels(self):
+        from shellgrip.shell.element import unit_modulus
+
+        ker = []
+        for k, _ in self.groups:
+            unit, scale = unit_modulus(self.materials[k])
+            ker.append(batched_kernels(make_gripper_density(unit, self.n_thickness), scale))
+        return ker
+
+    @cached_property
+    def _group_chunks(self):
+        """Per group: [(element indices (size,), count, rest data)] in fixed-size chunks.
+
+        The rest data (forms A, B, area, thickness, per-edge slot data) are computed here
+        from the reference DOFs with :func:`shellgrip.shell.element.fundamental_forms`."""
+        import jax
+        import jax.numpy as jnp
+
+        from shellgrip.shell.element import fundamental_forms
+
+        forms = jax.jit(jax.vmap(lambda x, s: fundamental_forms(x[:18].reshape(6, 3), x[18:],
+                                                                    s)))
+        q0 = self.reference_dofs[self.element_dofs]
+        out = []
+        for _, idx in self.groups:
+            size = _chunk_size(idx.size)
+            chunks = []
+            for s0 in range(0, idx.size, size):
+                sel = np.arange(s0, s0 + size)
+                el = idx[np.where(sel < idx.size, sel, 0)]
+                slot = {k: jnp.asarray(np.asarray(v)[el]) for k, v in self._slot.items()}
+                A, B, area = forms(jnp.asarray(q0[el]), slot)
+                ref = {"A": A, "B": B, "area": area, "h": jnp.asarray(self._h[el]),
+                       "shift": jnp.asarray(self.shifted[el].astype(float)), "slot": slot}
+                chunks.append((el, min(size, idx.size - s0), ref))
+            out.append(chunks)
+        return out
+
+    def _per_group(self, d, which: int, shape):
+        import jax.numpy as jnp
+
+        q = self._element_q(d)
+        out = np.empty((self.mesh.n_triangles,) + shape)
+        for (_, idx), ker, chunks in zip(self.groups, self._group_kernels,
+                                            self._group_chunks, strict=True):
+            parts = [np.asarray(ker[which](jnp.asarray(q[el]), ref))[:count]
+                     for el, count, ref in chunks]
+            out[idx] = np.concatenate(parts)
+        return out
+
+    def element_energies(self, d) -> np.ndarray:
+        return self._per_group(d, 0, ())
+
+    def strain_energy(self, d) -> float:
+        return float(np.sum(self.element_energies(d)))
+
+    def gradient(self, d) -> np.ndarray:
+        ge = self._per_group(d, 1, (21,))
+        return np.bincount(self.element_dofs.ravel(), ge.ravel(), minlength=self.ndof)
+
+    def hessian(self, d) -> sp.csr_matrix:
+        return self._assemble(self.element_hessians(d))
+
+    def element_hessians(self, d) -> np.ndarray:
+        return self._per_group(d, 2, (21, 21))
+
+
+@dataclass(frozen=True)
+class GripperMesh:
+    """Mesh resolution of the gripper (see :func:`shellgrip.mesh.gripper_mesh`).
+
+    Attributes:
+        n_circ: nodes on the equator (multiple of 4, >= 8).
+        n_merid: node rings on the hemisphere between valve and equator.
+        n_film: node rings on the film.
+        grading: meridional spacing ratio pole side / equator side (> 1 refines the equator).
+    """
+
+    n_circ: int = 32
+    n_merid: int = 8
+    n_film: int = 5
+    grading: float = 1.0
+
+    @classmethod
+    def from_level(cls, n: int) -> GripperMesh:
+        """Near-square cells from one number, the equator node count ``n`` (multiple of 4):
+        n_merid = n / 4 (a quarter circumference along the meridian), n_film ~ n / 6."""
+        if not isinstance(n, (int, np.integer)) or n < 8 or n % 4:
+            raise ValueError(f"mesh level (nodes on the equator) must be a multiple of 4 and "
+                             f">= 8, got {n!r}")
+        return cls(int(n), max(2, n // 4), max(2, round(n / 6)))
+
+    def to_dict(self) -> dict:
+        return {"n_circ": self.n_circ, "n_merid": self.n_merid, "n_film": self.n_film,
+                "grading": self.grading}
+
+
+@dataclass(frozen=True, eq=False)
+class GripperModel:
+    """The discrete gripper.
+
+    Attributes:
+        design: the GripperDesign (SI).
+        mesh: the (possibly imperfect) closed reference mid-surface, normals out of the cavity.
+        perfect_points: (n, 3) the perfect geometry (m), for reference equator positions.
+        part: (m,) 0 shell, 1 film.
+        shell: the :class:`CompositeShellModel` (valve nodes clamped).
+        mass: (ndof,) lumped mass (kg) per DOF; zero on the edge-angle DOFs.
+        V0: enclosed volume of ``mesh`` (m^3): the reference of dVbar.
+        resolution: the :class:`GripperMesh` used.
+    """
+
+    design: object
+    mesh: Mesh
+    perfect_points: np.ndarray
+    part: np.ndarray
+    shell: CompositeShellModel
+    mass: np.ndarray
+    V0: float
+    resolution: GripperMesh = field(default_factory=GripperMesh)
+
+    @property
+    def equator(self) -> np.ndarray:
+        return self.mesh.node_sets["equator"]
+
+    @property
+    def n_free(self) -> int:
+        return len(self.shell.free)
+
+    @cached_property
+    def _vertex_selector(self) -> sp.csr_matrix:
+        """(n_free, 3 n_points) 0/1 map from vertex coordinates to the free DOFs."""
+        free = self.shell.free
+        n3 = 3 * self.mesh.n_points
+        rows = np.flatnonzero(free < n3)
+        return sp.csr_matrix((np.ones(rows.size), (rows, free[rows])),
+                             shape=(len(free), n3))
+
+    def full(self, u_free) -> np.ndarray:
+        """(ndof,) DOF vector from the free DOFs."""
+        return self.shell.expand(u_free)
+
+    def points(self, u_free) -> np.ndarray:
+        """(n, 3) deformed vertex positions (m)."""
+        return self.shell.deformed_points(self.full(u_free))
+
+    def volume(self, u_free) -> float:
+        """Enclosed cavity volume (m^3) of the deformed mid-surface."""
+        from shellgrip.shell.cavity import enclosed_volume
+
+        return enclosed_volume(self.points(u_free), self.mesh.triangles)
+
+    def volume_derivatives(self, u_free):
+        """(V (m^3), dV/du (n_free,) (m^2), d2V/du2 (n_free, n_free) CSR (m))."""
+        from shellgrip.shell.cavity import enclosed_volume, volume_gradient, volume_hessian
+
+        x = self.points(u_free)
+        tri = self.mesh.triangles
+        S = self._vertex_selector
+        H = volume_hessian(x, tri)
+        return (enclosed_volume(x, tri), S @ volume_gradient(x, tri),
+                (S @ H @ S.T).tocsr())
+
+    def internal(self, u_free):
+        """(f_int (n_free,), K (n_free, n_free) CSR) of the shell at the free DOFs."""
+        d = self.full(u_free)
+        return self.shell.gradient(d)[self.shell.free], self.shell.hessian(d)
+
+    def strain_energy(self, u_free) -> float:
+        return self.shell.strain_energy(self.full(u_free))
+
+    def free_mass(self) -> np.ndarray:
+        return self.mass[self.shell.free]
+
+
+def lumped_mass(mesh: Mesh, thickness: np.ndarray, density: np.ndarray, n_edges: int
+                ) -> np.ndarray:
+    """(3 n + n_edges,) row-sum lumped mass (kg): a third of each triangle's rho h A to each
+    of its vertices, on all three components; the edge-angle DOFs carry none (a Kirchhoff
+    shell has no rotary inertia)."""
+    m_tri = density * thickness * mesh.triangle_areas()
+    m_node = np.zeros(mesh.n_points)
+    for k in range(3):
+        np.add.at(m_node, mesh.triangles[:, k], m_tri / 3.0)
+    return np.concatenate([np.repeat(m_node, 3), np.zeros(n_edges)])
+
+
+def crease_elements(mesh: Mesh) -> np.ndarray:
+    """(m,) bool: triangles with an edge on the equator (both ends in the equator set)."""
+    on = np.zeros(mesh.n_points, bool)
+    on[mesh.node_sets["equator"]] = True
+    return on[mesh.triangles].sum(axis=1) >= 2
+
+
+def shell_material_for_kernels(material, incompressible: bool = True):
+    """The shell material the kernels use.
+
+    A compressible neo-Hookean with nu close to 1/2 (Elite Double 32: nu = 0.4998) is
+    condensed as incompressible when ``incompressible`` (an approximation): the plane-stress
+    thickness stretch then is C33 = 1 / det C2 in closed form instead of an unrolled Newton
+    solve, which makes the compiled kernels several times smaller and faster.  The
+    energies differ by O(G / K) = O(3 (1 - 2 nu) / (2 (1 + nu))) = 4e-4 relative for
+    nu = 0.4998.  Other materials are returned unchanged.
+    """
+    from shellgrip.materials import CompressibleNeoHookean, IncompressibleNeoHookean
+
+    if incompressible and isinstance(material, CompressibleNeoHookean) and material.nu > 0.49:
+        return IncompressibleNeoHookean(G=material.G, density=material.density,
+                                        name=f"{getattr(material, 'name', 'shell')} "
+                                             "(incompressible condensation)")
+    return material
+
+
+def gripper_model(design, resolution: GripperMesh = GripperMesh(),
+                  imperfection=None, n_thickness: int = 3,
+                  incompressible_shell: bool = True) -> GripperModel:
+    """Build the discrete gripper of ``design``.
+
+    Args:
+        design: :class:`~shellgrip.design.GripperDesign`.
+        resolution: :class:`GripperMesh`.
+        imperfection: optional (n, 3) vertex offsets (m) added to the perfect geometry
+            (stress-free: the imperfect shape is the rest state), see
+            :mod:`shellgrip.shell.imperfections`.
+        n_thickness: Gauss points through the thickness.
+        incompressible_shell: condense a nearly incompressible shell material as
+            incompressible (:func:`shell_material_for_kernels`).
+    """
+    from shellgrip.jaxconfig import ensure_x64
+    from shellgrip.mesh import gripper_mesh
+    from shellgrip.shell.cavity import enclosed_volume
+
+    ensure_x64()
+    r = resolution
+    mesh, part = gripper_mesh(design.R, design.theta, r.n_circ, r.n_merid, r.n_film,
+                              design.valve_angle, r.grading)
+    perfect = np.array(mesh.points)
+    if imperfection is not None:
+        w = np.asarray(imperfection, float)
+        if w.shape != perfect.shape:
+            raise ValueError(f"imperfection must have shape {perfect.shape} (one offset per "
+                             f"vertex, m), got {w.shape}")
+        mesh = mesh.with_points(perfect + w)
+    thickness = np.where(part == 0, design.h, design.t)
+    density = np.where(part == 0, design.shell.density, design.film.density)
+    shell_mat = shell_material_for_kernels(design.shell, incompressible_shell)
+    shell = CompositeShellModel(
+        mesh, shell_mat, thickness, Supports(clamped=mesh.node_sets["valve"]),
+        n_thickness=n_thickness, materials=(shell_mat, design.film), part=part,
+        shifted=crease_elements(mesh))
+    mass = lumped_mass(mesh, thickness, density, shell.n_edges)
+    V0 = enclosed_volume(mesh.points, mesh.triangles)
+    if not (V0 > 0 and math.isfinite(V0)):
+        raise ValueError(f"gripper mesh encloses a non-positive volume {V0!r} m^3: "
+                         "check its orientation")
+    return GripperModel(design, mesh, perfect, part, shell, mass, V0, r)
