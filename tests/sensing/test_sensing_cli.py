@@ -34,8 +34,11 @@ def test_detect_file_json_fields_and_plot(files):
     assert all(set(p) == {"index", "t_s", "amplitude_Pa", "kind"} for p in out["passages"])
     assert png.stat().st_size > 10_000
     # the explicit subcommand form is the same
-    res2 = runner.invoke(app, ["detect", "trial", str(tp), "-r", str(rp), "--json"])
-    assert json.loads(res2.stdout)["contact"] == out["contact"]
+    res2 = runner.invoke(app, ["detect", "trial", str(tp), "-r", str(rp), "--json", "--online"])
+    out2 = json.loads(res2.stdout)
+    assert out2["contact"] == out["contact"]
+    assert out2["online"]["equal_to_offline"] is True
+    assert out2["online"]["latency_samples"]["contact"] == 14
 
 
 def test_detect_human_output_and_errors(files, tmp_path):

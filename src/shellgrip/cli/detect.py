@@ -56,13 +56,16 @@ def register(app: typer.Typer) -> None:
                                               "default: calibrated on the reference."),
         insertion_depth: str = typer.Option(None, help="spikes at least this deep are "
                                             "insertions (e.g. 50Pa); default: relative rule."),
+        online: bool = typer.Option(False, help="also replay the trial through the "
+                                    "streaming detector and report its decision latencies."),
         json_out: bool = typer.Option(False, "--json"),
     ):
         """Detect the key points of TRIAL against REF.
 
         JSON fields: contact, buckling, release (each null or {index, t_s, dV_mL, p_Pa}),
         passages (list of {index, t_s, amplitude_Pa, kind}), buckling_penalty,
-        passage_threshold_Pa, settings, trial, reference, plot.
+        passage_threshold_Pa, settings, trial, reference, plot; with --online also online
+        {equal_to_offline, latency_samples {contact, buckling, release, passages (list)}}.
         """
         from shellgrip.sensing.detectors import DetectorSettings, detect
         from shellgrip.sensing.trial import read_trial
@@ -83,6 +86,22 @@ def register(app: typer.Typer) -> None:
         d = detect(tr, ref, settings)
         out = d.to_dict()
         out.update({"trial": trial, "reference": reference, "plot": plot})
+        if online:
+            from shellgrip.sensing.streaming import StreamingDetector
+
+            sd = StreamingDetector(ref, settings)
+            sd.update(tr.t, tr.dV, tr.p, tr.phase)
+            sd.finish()
+
+            def lat(e):
+                return None if e is None else e.decided_index - e.index
+
+            out["online"] = {
+                "equal_to_offline": all(sd.to_dict()[k] == out[k] for k in
+                                        ("contact", "buckling", "release", "passages")),
+                "latency_samples": {"contact": lat(sd.contact), "buckling": lat(sd.buckling),
+                                    "release": lat(sd.release),
+                                    "passages": [lat(e) for e in sd.passages]}}
         if plot:
             from shellgrip.sensing.plot import plot_detection
 
@@ -98,6 +117,10 @@ def register(app: typer.Typer) -> None:
                  f"amplitude = {p['amplitude_Pa']:+7.1f} Pa  {p['kind']}")
         if not out["passages"]:
             echo("  passages  none")
+        if online:
+            o = out["online"]
+            echo(f"online replay: {'same events' if o['equal_to_offline'] else 'DIFFERENT'}"
+                 f", decision latency (samples) {o['latency_samples']}")
         if plot:
             echo(f"figure: {plot}")
 
