@@ -191,3 +191,11 @@ def test_writer_rejects_bad_samples(tmp_path):
     with pytest.raises(ValueError, match="closed"):
         w.write(1.0, 0.0, 1.0, "idle")
     assert read_trial(tmp_path / "w.csv").n == 1
+
+
+def test_crlf_and_byte_order_mark(tmp_path):
+    # a spreadsheet export: BOM + CRLF line ends
+    path = tmp_path / "x.csv"
+    path.write_bytes(b"\xef\xbb\xbft_s,dV_mL,p_Pa,phase\r\n0,0,1,deflate\r\n0.1,0.2,2,idle\r\n")
+    tr = read_trial(path)
+    assert tr.n == 2 and tr.phase[1] == "idle"

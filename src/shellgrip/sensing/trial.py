@@ -209,7 +209,8 @@ def read_trial(path, with_sidecar: bool = True) -> Trial:
     """
     path = Path(path)
     try:
-        fh = open(path, newline="")
+        # utf-8-sig: a byte-order mark (spreadsheet exports) must not hide the first column
+        fh = open(path, newline="", encoding="utf-8-sig")
     except OSError as exc:
         raise TrialFileError(f"{path}: cannot read ({exc.strerror})") from None
     with fh:
@@ -340,7 +341,7 @@ class TrialWriter:
             if sorted(have) != sorted(self.columns):
                 raise ValueError(f"{self.path}: cannot append, its columns {have} differ from "
                                  f"{self.columns}")
-            with open(self.path, newline="") as fh:
+            with open(self.path, newline="", encoding="utf-8-sig") as fh:
                 for row in csv.reader(fh):
                     if row and not row[0].lstrip().startswith("#"):
                         self.columns = [c.strip() for c in row]
@@ -350,10 +351,10 @@ class TrialWriter:
             meta = _read_sidecar(self.path)
             if metadata:
                 meta.update(metadata)
-            self._fh = open(self.path, "a", newline="")
+            self._fh = open(self.path, "a", newline="", encoding="utf-8")
         else:
             meta = dict(metadata or {})
-            self._fh = open(self.path, "w", newline="")
+            self._fh = open(self.path, "w", newline="", encoding="utf-8")
             self._fh.write(",".join(self.columns) + "\n")
         self.metadata = meta
         _write_sidecar(self.path, meta, self.columns)
