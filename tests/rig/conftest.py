@@ -10,7 +10,7 @@ def trial_toml(out="trial.csv", reference_trial=None, speedup=6.0, steps=None, e
     steps = steps or """
         [[step]]
         action = "deflate"
-        volume = "20mL"
+        volume = "16mL"
         rate = "70mL/min"
         arm = [{pose = "press", at = "0s"}]
 
@@ -21,7 +21,7 @@ def trial_toml(out="trial.csv", reference_trial=None, speedup=6.0, steps=None, e
 
         [[step]]
         action = "inflate"
-        volume = "20mL"
+        volume = "16mL"
         rate = "70mL/min"
     """
     ref = f'reference_trial = "{reference_trial}"' if reference_trial else ""

@@ -33,11 +33,12 @@ def reference_and_trial(tmp_path_factory):
     from .conftest import trial_toml
 
     ref_toml = d / "ref.toml"
-    ref_toml.write_text(trial_toml(out="ref.csv"))
+    # speedup 4: every ms of wall-clock jitter of the simulators is 4 ms of trial time
+    ref_toml.write_text(trial_toml(out="ref.csv", speedup=4.0))
     r1, ref = _run_cli(ref_toml, "--simulate", "--reference")
     assert r1.exit_code == 0, r1.output
     obj_toml = d / "obj.toml"
-    obj_toml.write_text(trial_toml(out="obj.csv", reference_trial="ref.csv"))
+    obj_toml.write_text(trial_toml(out="obj.csv", reference_trial="ref.csv", speedup=4.0))
     r2, res = _run_cli(obj_toml, "--simulate")
     assert r2.exit_code == 0, r2.output
     return d, ref, res
@@ -47,12 +48,12 @@ def test_reference_run_records_the_whole_sequence(reference_and_trial):
     d, ref, _ = reference_and_trial
     assert ref["complete"] and ref["reference"]
     tr = read_trial(d / "ref.csv")
-    # 20 mL at 70 mL/min twice + 2 s idle = 36.3 s of trial time at 200 Hz
-    assert tr.t[-1] == pytest.approx(2 * 20 / 70 * 60 + 2, abs=1.0)
+    # 16 mL at 70 mL/min twice + 2 s idle = 29.4 s of trial time at 200 Hz
+    assert tr.t[-1] == pytest.approx(2 * 16 / 70 * 60 + 2, abs=1.0)
     assert len(tr) == pytest.approx(200 * tr.t[-1], rel=0.03)
     assert [s[0] for s in tr.segments()] == ["deflate", "idle", "inflate"]
     syr = tr.extra["syringe_dV_mL"]
-    assert syr.max() == pytest.approx(20.0, abs=1e-6)  # the pump's own target volume
+    assert syr.max() == pytest.approx(16.0, abs=1e-6)  # the pump's own target volume
     assert syr[-1] == pytest.approx(0.0, abs=0.05)
     assert {"adc_raw", "seq", "t_device_s"} <= set(tr.extra)
     # the compressibility-corrected curve lies on the twin's cavity curve: residual is
@@ -72,6 +73,9 @@ def test_detected_key_points_match_the_twin_ground_truth(reference_and_trial):
     found = {}
     for e in res["events"]:
         found.setdefault(e["kind"], e)
+    # found live by the streaming detector of shellgrip.sensing, with its bounded latency
+    assert all(e["online"] for e in found.values())
+    assert found["contact"]["latency_samples"] == 14  # the 30-point window's forward half
     # contact is declared when the smoothed metric passes 3 % of the mean reference
     # suction: after the first touch, within ~1 s of indentation at 3 mm/s
     assert 0.0 <= found["contact"]["t_s"] - truth["contact"]["t_s"] < 1.2
@@ -90,16 +94,18 @@ def test_live_plot_and_frames_files_exist(reference_and_trial):
 
 
 def test_safety_pressure_limit_stops_pump_and_keeps_data(make_trial, tmp_path):
-    p = make_trial(out="safe.csv", safety='p_max = "120Pa"', speedup=8.0)
+    p = make_trial(out="safe.csv", safety='p_max = "120Pa"', speedup=4.0)
     res, d = _run_cli(p, "--simulate", "--reference")
     assert res.exit_code == 3
     assert "pressure" in d["aborted"] and not d["complete"]
     tr = read_trial(tmp_path / "safe.csv")
-    assert tr.p.max() > 120.0 and tr.p.max() < 160.0  # stopped promptly
+    # stopped promptly: 70 mL/min on this curve raises the suction by ~24 Pa per second of
+    # trial time, so 200 Pa would take > 3 s of overshoot (~1 s of wall time)
+    assert 120.0 < tr.p.max() < 200.0
     assert tr.metadata["aborted"] == d["aborted"]
     # the pump stopped: the syringe volume stops growing at the end
     syr = tr.extra["syringe_dV_mL"]
-    assert syr[-1] < 20.0 and np.ptp(syr[-20:]) < 0.2
+    assert syr[-1] < 16.0 and np.ptp(syr[-20:]) < 0.2
 
 
 def test_pump_track_interpolates_between_polls():

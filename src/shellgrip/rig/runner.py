@@ -163,6 +163,9 @@ def _event_dict(e, t_offset: float = 0.0) -> dict:
     p = d.get("p_Pa", d.get("p"))
     if p is not None:
         out["p_Pa"] = float(p)
+    di, ix = getattr(e, "decided_index", None), getattr(e, "index", None)
+    if di is not None and ix is not None:
+        out["latency_samples"] = int(di) - int(ix)  # streaming decision delay
     for k, v in d.items():
         if k not in out and isinstance(v, (int, float, str, bool)) and k not in (
                 "t", "dV", "p", "dV_m3"):
@@ -194,13 +197,7 @@ class OnlineDetection:
                 return
         from shellgrip.sensing.trial import read_trial
 
-        ref = read_trial(reference_trial)
-        try:
-            from shellgrip.sensing.reference import ReferenceCurve
-
-            self.detector = StreamingDetector(ReferenceCurve.from_trial(ref))
-        except (TypeError, ValueError, AttributeError):
-            self.detector = StreamingDetector(ref)
+        self.detector = StreamingDetector(read_trial(reference_trial))
 
     def update(self, t: float, dV: float, p: float, phase: str) -> list:
         if self.detector is None:
@@ -405,6 +402,7 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                     live.plot.add(dvc, p, ph)
                 for e in detection.update(t - t_start, dvc, p, ph):
                     d = _event_dict(e)
+                    d["online"] = True
                     events.append(d)
                     if live is not None:
                         live.plot.add_event(d)
@@ -461,7 +459,7 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                     elif k >= len(cfg.steps):
                         done = True
                         t_final = phases.end[-1]  # the trial ends with its last step
-                write_known(track.t_known)
+                write_known(_known_until(track.t_known, cams, clock.now()))
                 if aborted is None and now - t_start > cfg.safety.timeout:
                     aborted = f"safety: trial timeout {cfg.safety.timeout:g} s"
                 if time.monotonic() >= next_progress:
@@ -523,6 +521,7 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                 pending.clear()
         for e in detection.finish():
             d = _event_dict(e)
+            d["online"] = True
             events.append(d)
             log(f"[key point] {d['kind']} (final) at t={d.get('t_s', float('nan')):.2f} s")
     finally:
@@ -558,6 +557,18 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                          float(last_written_t - t_start) if n_written else 0.0,
                          time.monotonic() - wall0, tuple(files), reference)
     return result
+
+
+def _known_until(t_pump: float, cams, now: float) -> float:
+    """Samples are written up to the last pump poll and, so that their frame index is
+    final, up to the last frame of each camera - unless a camera has been silent for
+    more than half a second (then it no longer holds the data back)."""
+    t = t_pump
+    for c in cams:
+        times = c.stamper.times
+        if times and now - times[-1] < 0.5:
+            t = min(t, times[-1])
+    return t
 
 
 def _offline_events(writer, reference_trial: str, log) -> list[dict]:
