@@ -25,6 +25,8 @@ the three edge angles (rad).
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -160,6 +162,7 @@ def unit_modulus(material):
     return material, 1.0
 
 
+@functools.lru_cache(maxsize=16)
 def make_batched(material, n_thickness: int = 3, third_form: bool = False):
     """JIT-compiled, element-vmapped energy, gradient, Hessian and rest forms.
 

@@ -1,0 +1,260 @@
+"""Linear buckling of a dome (SPEC section 3) with the 3D shell.
+
+Pre-buckling state: the linear response u1 = K0^-1 f to a unit uniform external pressure
+(1 Pa, on the mid-surface, pushing inwards).  Eigenproblem:
+
+    (K0 + lambda K_delta) phi = 0,   K_delta = dK/du [u1] + K_p,
+
+with dK/du [u1] the initial-stress (and initial-displacement) stiffness of the unit
+pre-buckling state and K_p the follower-pressure load stiffness (zero for a dead load).
+lambda is the critical pressure P_c in Pa.  Each mode's circumferential wave number n is
+the dominant harmonic of its displacement around the base edge (free base) or around the
+ring that moves most (clamped base).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from shellgrip.mesh import dome_mesh, write_mesh
+from shellgrip.shell.loads import follower_pressure_load, follower_pressure_stiffness
+from shellgrip.shell.model import ShellModel, Supports
+from shellgrip.solvers.eigen import buckling_eigenpairs
+from shellgrip.solvers.linear import factorize
+
+
+@dataclass(frozen=True)
+class DomeMeshSpec:
+    """Resolution of a dome mesh: ``n_circ`` nodes on the base ring, ``n_merid`` rings of
+    elements along the meridian (default: near-square elements), ``grading`` = meridional
+    spacing at the pole / at the base."""
+
+    n_circ: int = 64
+    n_merid: int | None = None
+    grading: float = 2.0
+
+    def rings(self, theta: float) -> int:
+        if self.n_merid is not None:
+            return self.n_merid
+        return max(4, int(round(self.n_circ * theta / (2 * math.pi) * 1.25)))
+
+
+@dataclass(frozen=True)
+class ShellMode:
+    """One buckling mode: critical pressure (Pa), P_c / (E hbar^3), wave number n, residual."""
+
+    pressure: float
+    normalized: float
+    n: int
+    residual: float
+    harmonic_fraction: float
+
+
+@dataclass(frozen=True)
+class ShellBucklingResult:
+    """Linear buckling of a dome by the 3D shell solver.
+
+    Attributes:
+        modes: ascending :class:`ShellMode` list.
+        lowest_by_n: {n: lowest P_c / (E hbar^3) among the modes found with that n}.
+        n_circ, n_merid, n_nodes, ndof: mesh size.
+        load: ``"follower"`` or ``"dead"``; base: ``"free"`` or ``"clamped"``.
+        hbar, theta (rad), E (Pa).
+        files: paths written.
+    """
+
+    modes: list
+    lowest_by_n: dict
+    n_circ: int
+    n_merid: int
+    n_nodes: int
+    ndof: int
+    load: str
+    base: str
+    hbar: float
+    theta: float
+    E: float
+    seconds: float
+    files: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["lowest_by_n"] = {str(k): v for k, v in self.lowest_by_n.items()}
+        return d
+
+
+def dome_model(dome, mesh: DomeMeshSpec | int | None = None) -> ShellModel:
+    """Shell model of a :class:`~shellgrip.design.Dome`: polar hole of half-angle
+    ``dome.valve_angle`` with a clamped edge, base free or clamped."""
+    spec = _spec(mesh)
+    m = dome_mesh(dome.R, dome.theta, spec.n_circ, spec.rings(dome.theta), dome.valve_angle,
+                  grading=spec.grading)
+    clamped = [m.node_sets["valve"]]
+    if dome.base == "clamped":
+        clamped.append(m.node_sets["base"])
+    return ShellModel(m, dome.material, dome.h, Supports(clamped=np.concatenate(clamped)))
+
+
+def _spec(mesh) -> DomeMeshSpec:
+    if mesh is None:
+        return DomeMeshSpec()
+    if isinstance(mesh, DomeMeshSpec):
+        return mesh
+    if isinstance(mesh, (int, np.integer)):
+        if mesh < 16 or mesh % 4:
+            raise ValueError(f"mesh (nodes on the base ring) must be a multiple of 4 >= 16, "
+                             f"got {mesh}")
+        return DomeMeshSpec(n_circ=int(mesh))
+    raise ValueError(f"mesh must be an int (base ring nodes) or a DomeMeshSpec, got {mesh!r}")
+
+
+def wave_number(model: ShellModel, d, nodes=None) -> tuple[int, float]:
+    """Dominant circumferential harmonic of the displacement ``d`` (ndof,) on a ring of
+    nodes (default: the ring of the dome mesh that moves most).
+
+    Returns (n, fraction of the ring's displacement power in harmonic n).
+    """
+    pts = model.mesh.points
+    u = model.displacements(d)
+    if nodes is None:
+        z = np.round(pts[:, 2] / np.ptp(pts[:, 2]) * 1e6).astype(np.int64)
+        best, amp = None, -1.0
+        for zk in np.unique(z):
+            ring = np.flatnonzero(z == zk)
+            if len(ring) < 8:
+                continue
+            a = np.sqrt(np.mean(np.sum(u[ring] ** 2, axis=1)))
+            if a > amp:
+                best, amp = ring, a
+        nodes = best
+    nodes = np.asarray(nodes)
+    alpha = np.arctan2(pts[nodes, 1], pts[nodes, 0])
+    er = np.stack([np.cos(alpha), np.sin(alpha), 0 * alpha], 1)
+    et = np.stack([-np.sin(alpha), np.cos(alpha), 0 * alpha], 1)
+    comps = [np.sum(u[nodes] * er, 1), np.sum(u[nodes] * et, 1), u[nodes, 2]]
+    nmax = len(nodes) // 2
+    power = np.zeros(nmax + 1)
+    for c in comps:
+        for k in range(nmax + 1):
+            power[k] += abs(np.mean(c * np.exp(-1j * k * alpha))) ** 2
+    n = int(np.argmax(power))
+    return n, float(power[n] / max(power.sum(), 1e-300))
+
+
+def buckle_dome(dome, load: str = "follower", modes: int = 5, mesh=None, out=None,
+                log=None) -> ShellBucklingResult:
+    """Lowest buckling pressures and modes of a dome under uniform external pressure.
+
+    Args:
+        dome: :class:`~shellgrip.design.Dome` (R, h in m; material; valve_angle; base).
+        load: ``"follower"`` (pressure follows the deforming surface, with its load
+            stiffness) or ``"dead"`` (fixed direction and magnitude).
+        modes: eigenpairs to report; at least 2 modes + 2 are computed so that the sin/cos
+            pairs of n >= 1 are both seen.
+        mesh: base-ring node count (int) or :class:`DomeMeshSpec`.
+        out: folder for ``modes.vtu`` (point fields mode_k) and ``buckling.json``.
+    """
+    from shellgrip.jaxconfig import ensure_x64
+
+    ensure_x64()
+    if load not in ("follower", "dead"):
+        raise ValueError(f"load must be 'follower' or 'dead', got {load!r}")
+    if not isinstance(modes, (int, np.integer)) or modes < 1:
+        raise ValueError(f"modes must be an integer >= 1, got {modes!r}")
+    t0 = time.perf_counter()
+    spec = _spec(mesh)
+    model = dome_model(dome, spec)
+    zero = np.zeros(model.ndof)
+    f = follower_pressure_load(model, zero, 1.0)  # 1 Pa; equals the dead load at d = 0
+    K0 = model.hessian(zero)
+    u1 = model.expand(factorize(K0)(f[model.free]))
+    Kd = model.hessian_derivative(zero, u1)
+    if load == "follower":
+        Kd = Kd + follower_pressure_stiffness(model, zero, 1.0)
+    k = 2 * modes + 2
+    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=min(k, len(model.free) - 2))
+    scale = dome.E * dome.hbar**3
+    base = model.mesh.node_sets["base"] if dome.base == "free" else None
+    out_modes = []
+    for lam, vec, res in zip(pairs.values, pairs.vectors.T, pairs.residuals, strict=True):
+        n, frac = wave_number(model, model.expand(vec), base)
+        out_modes.append(ShellMode(float(lam), float(lam / scale), n, float(res), frac))
+    lowest: dict[int, float] = {}
+    for md in out_modes:
+        lowest.setdefault(md.n, md.normalized)
+    files = []
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        pdata = {}
+        for i, vec in enumerate(pairs.vectors.T[:modes]):
+            u = model.displacements(model.expand(vec))
+            pdata[f"mode_{i + 1}"] = u / np.abs(u).max() * 0.1 * dome.R
+        pdata["prebuckling_displacement_per_Pa"] = model.displacements(u1)
+        files.append(str(write_mesh(out / "modes.vtu", model.mesh, pdata)))
+    result = ShellBucklingResult(
+        modes=out_modes[:modes], lowest_by_n=lowest, n_circ=spec.n_circ,
+        n_merid=spec.rings(dome.theta), n_nodes=model.mesh.n_points, ndof=len(model.free),
+        load=load, base=dome.base, hbar=dome.hbar, theta=dome.theta, E=dome.E,
+        seconds=time.perf_counter() - t0, files=files)
+    if out is not None:
+        p = Path(out) / "buckling.json"
+        p.write_text(json.dumps(result.to_dict(), indent=2))
+        files.append(str(p))
+    return result
+
+
+def mode_shape(dome, mesh=None, load: str = "follower", which: int = 0):
+    """(mesh, displacement (n, 3) of mode ``which`` scaled to 0.1 R, result) for plots."""
+    spec = _spec(mesh)
+    model = dome_model(dome, spec)
+    zero = np.zeros(model.ndof)
+    f = follower_pressure_load(model, zero, 1.0)
+    K0 = model.hessian(zero)
+    u1 = model.expand(factorize(K0)(f[model.free]))
+    Kd = model.hessian_derivative(zero, u1)
+    if load == "follower":
+        Kd = Kd + follower_pressure_stiffness(model, zero, 1.0)
+    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=max(4, which + 2))
+    u = model.displacements(model.expand(pairs.vectors[:, which]))
+    n, _ = wave_number(model, model.expand(pairs.vectors[:, which]),
+                       model.mesh.node_sets["base"] if dome.base == "free" else None)
+    return model.mesh, u / np.abs(u).max() * 0.1 * dome.R, float(pairs.values[which]), n
+
+
+def buckle_shell(dome, load: str = "follower", modes: int = 5, mesh=None, out=None):
+    """The ``solver="shell"`` branch of :func:`shellgrip.analysis.buckle.buckle`: the 3D
+    result as a :class:`~shellgrip.analysis.buckle.BucklingResult` (rows: one per mode,
+    with its dominant wave number n; ``mesh``: the 3D mesh size)."""
+    from shellgrip import theory
+    from shellgrip.analysis.buckle import BucklingResult
+
+    r = buckle_dome(dome, load=load, modes=modes, mesh=mesh, out=out)
+    eh3 = dome.E * dome.hbar**3
+    rows = tuple({"n": m.n, "P_c_Pa": m.pressure, "P_norm": m.normalized,
+                  "residual": m.residual, "harmonic_fraction": m.harmonic_fraction}
+                 for m in r.modes)
+    mode_rows = tuple({"rank": i + 1, "n": m.n, "k": 0, "P_c_Pa": m.pressure,
+                       "P_norm": m.normalized, "multiplicity": 1}
+                      for i, m in enumerate(r.modes))
+    lowest = {"n": r.modes[0].n, "P_c_Pa": r.modes[0].pressure,
+              "P_norm": r.modes[0].normalized}
+    ring = (float(theory.dome_ring_analogy_pressure(dome.E, dome.material.nu, dome.hbar,
+                                                    dome.theta))
+            if dome.theta < math.pi - 1e-9 else math.inf)
+    return BucklingResult(
+        solver="shell", load=load, base=dome.base, R=dome.R, h=dome.h, hbar=dome.hbar,
+        theta=dome.theta, E=dome.E, nu=dome.material.nu, valve_angle=dome.valve_angle,
+        rows=rows, modes=mode_rows, lowest=lowest, ring_analogy_P_c_Pa=ring,
+        mesh={"n_circ": r.n_circ, "n_merid": r.n_merid, "nodes": r.n_nodes, "dofs": r.ndof,
+              "element": "rotation-free Kirchhoff-Love triangle (mid-edge normals)"},
+        elapsed_s=r.seconds,
+        extra={"lowest_P_norm_by_n": {str(k): v / 1.0 for k, v in r.lowest_by_n.items()},
+               "files": r.files, "P_norm_scale_Pa": eh3},
+    )

@@ -1,0 +1,88 @@
+"""Linear buckling eigenproblem: (K0 + lambda K_delta) phi = 0.
+
+K0 is the tangent at the pre-buckling reference, K_delta the derivative of the tangent
+along the load pattern (initial stress, plus the load stiffness of a follower load, which
+makes it non-symmetric on an open surface).  The lowest positive lambda come from ARPACK
+on the shift-inverted operator
+
+    T = -(K0 + sigma K_delta)^-1 K_delta,   T phi = mu phi,   mu = 1 / (lambda - sigma),
+
+taking the eigenvalues of largest real part (lambda just above sigma; sigma = 0 by
+default, so one sparse LU of K0 serves every iteration).  Each pair is checked by its
+relative residual ||(K0 + lambda K_delta) phi|| / ||K0 phi||.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from shellgrip.solvers.linear import factorize
+
+
+class EigenError(RuntimeError):
+    """The buckling eigenproblem did not converge or its residuals are too large."""
+
+
+@dataclass(frozen=True)
+class EigenPairs:
+    """Buckling load factors (ascending, > sigma) with their modes and residuals.
+
+    Attributes:
+        values: (k,) load factors lambda.
+        vectors: (n, k) modes (unit 2-norm columns, real).
+        residuals: (k,) relative residuals ||(K0 + lambda Kd) phi|| / ||K0 phi||.
+    """
+
+    values: np.ndarray
+    vectors: np.ndarray
+    residuals: np.ndarray
+
+
+def buckling_eigenpairs(K0, Kd, k: int = 6, sigma: float = 0.0, tol: float = 1e-10,
+                        max_residual: float = 1e-6, backend: str = "superlu") -> EigenPairs:
+    """Lowest ``k`` load factors above ``sigma`` of (K0 + lambda Kd) phi = 0.
+
+    Args:
+        K0, Kd: (n, n) sparse matrices (Kd may be non-symmetric).
+        k: number of eigenpairs wanted.
+        sigma: shift (load factor units); pairs with lambda > sigma are returned.
+        tol: ARPACK tolerance.
+        max_residual: raise :class:`EigenError` if any returned pair's relative residual
+            exceeds it.
+    """
+    n = K0.shape[0]
+    if not (1 <= k < n - 1):
+        raise ValueError(f"k must lie in [1, {n - 2}] for a {n}-DOF problem, got {k}")
+    A = (K0 + sigma * Kd).tocsc() if sigma else K0.tocsc()
+    lu = factorize(A, backend)
+    op = spla.LinearOperator((n, n), matvec=lambda x: -lu(Kd @ x), dtype=float)
+    ncv = min(n - 1, max(2 * k + 1, 24))
+    try:
+        mu, vec = spla.eigs(op, k=k, which="LR", tol=tol, ncv=ncv, maxiter=20 * n)
+    except spla.ArpackNoConvergence as exc:
+        raise EigenError(
+            f"ARPACK did not converge for k = {k} (got {len(exc.eigenvalues)}): ask for "
+            "fewer modes or refine the shift sigma"
+        ) from None
+    keep = mu.real > 0
+    mu, vec = mu[keep], vec[:, keep]
+    lam = sigma + 1.0 / mu.real
+    order = np.argsort(lam)
+    lam, vec = lam[order], vec[:, order]
+    # degenerate pairs may come out complex-rotated: take the larger real/imag part
+    vr = np.where(np.linalg.norm(vec.real, axis=0) >= np.linalg.norm(vec.imag, axis=0),
+                  vec.real, vec.imag)
+    vr = vr / np.linalg.norm(vr, axis=0)
+    res = np.array([
+        np.linalg.norm(K0 @ v + l * (Kd @ v)) / max(np.linalg.norm(K0 @ v), 1e-300)
+        for l, v in zip(lam, vr.T, strict=True)
+    ])
+    if np.any(res > max_residual):
+        raise EigenError(
+            f"buckling eigenpairs have relative residuals up to {res.max():.2e} "
+            f"(> {max_residual:.0e}); tighten tol or check the matrices"
+        )
+    return EigenPairs(lam, vr, res)

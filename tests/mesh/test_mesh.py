@@ -1,0 +1,86 @@
+"""Mesh values and generators: topology, orientation, areas against closed forms."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shellgrip.mesh import (
+    Mesh,
+    cylinder_patch_mesh,
+    disk_mesh,
+    dome_mesh,
+    gripper_mesh,
+    plate_mesh,
+    sphere_patch_mesh,
+    write_mesh,
+)
+
+
+def test_mesh_is_frozen_and_validated():
+    m = plate_mesh(1.0, 1.0, 2, 2)
+    with pytest.raises(ValueError):
+        m.points[0, 0] = 1.0
+    with pytest.raises(ValueError, match="index a vertex"):
+        Mesh(np.zeros((3, 3)), [[0, 1, 5]])
+    with pytest.raises(ValueError, match=r"shape \(n, 3\)"):
+        Mesh(np.zeros((3, 2)), [[0, 1, 2]])
+
+
+@pytest.mark.parametrize("pattern", ["alternating", "right", "left", "crossed"])
+def test_plate_patterns_cover_the_area(pattern):
+    m = plate_mesh(2.0, 1.0, 4, 3, pattern)
+    assert m.triangle_areas().sum() == pytest.approx(2.0)
+    assert np.allclose(m.triangle_normals(), [0, 0, 1])
+    # Euler characteristic of a disk: V - E + F = 1
+    assert m.n_points - len(m.edges) + m.n_triangles == 1
+
+
+def test_dome_area_orientation_and_sets():
+    R, theta, valve = 2.0, math.pi / 2, math.radians(2)
+    m = dome_mesh(R, theta, 64, 16, valve)
+    exact = 2 * math.pi * R**2 * (math.cos(valve) - math.cos(theta))
+    assert m.triangle_areas().sum() == pytest.approx(exact, rel=3e-3)  # facets: O(h^2)
+    c = m.points[m.triangles].mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", m.triangle_normals(), c) > 0)  # outward
+    base = m.node_sets["base"]
+    assert len(base) == 64 and np.allclose(m.points[base, 2], 0.0, atol=1e-12)
+    ang = np.unwrap(np.arctan2(m.points[base, 1], m.points[base, 0]))
+    assert np.all(np.diff(ang) > 0) and abs(ang[0]) < 1e-12
+    # a disk topologically (one hole at the pole, one base edge): V - E + F = 0
+    assert m.n_points - len(m.edges) + m.n_triangles == 0
+
+
+def test_gripper_is_closed_and_encloses_the_cap_volume():
+    R = 1.0
+    m, part = gripper_mesh(R, math.pi / 2, 48, 12, 8)
+    assert len(m.boundary_edges) == 0
+    p = m.points[m.triangles]
+    V = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6
+    assert V == pytest.approx(2 * math.pi / 3, rel=1e-2)  # hemisphere volume
+    assert set(np.unique(part)) == {0, 1}
+    # a sphere topologically: V - E + F = 2
+    assert m.n_points - len(m.edges) + m.n_triangles == 2
+
+
+def test_patches_and_disk():
+    cyl = cylinder_patch_mesh(3.0, 2.0, 0.0, math.pi / 2, 8, 4)
+    assert cyl.triangle_areas().sum() == pytest.approx(3.0 * math.pi / 2 * 2.0, rel=1e-2)
+    sph = sphere_patch_mesh(1.0, 0.3, math.pi / 2, 0.0, math.pi / 2, 8, 8)
+    assert sph.triangle_areas().sum() == pytest.approx(math.pi / 2 * math.cos(0.3), rel=1e-2)
+    d = disk_mesh(1.0, 32, 6, normal_sign=-1.0)
+    assert d.triangle_areas().sum() == pytest.approx(math.pi, rel=1e-2)
+    assert np.allclose(d.triangle_normals(), [0, 0, -1])
+
+
+def test_write_vtu_roundtrip(tmp_path):
+    import meshio
+
+    m = dome_mesh(1.0, math.pi / 2, 16, 4)
+    p = write_mesh(tmp_path / "d.vtu", m, cell_data={"thickness_m": np.ones(m.n_triangles)},
+                   displacement=np.ones((m.n_points, 3)))
+    back = meshio.read(p)
+    assert back.points.shape == (m.n_points, 3)
+    assert np.allclose(back.point_data["displacement"], 1.0)
+    with pytest.raises(ValueError, match="point field"):
+        write_mesh(tmp_path / "x.vtu", m, point_data={"bad": np.ones(3)})
