@@ -14,8 +14,17 @@ Importing shellgrip changes no global configuration; the mechanics entry points 
 :func:`shellgrip.jaxconfig.ensure_x64` once.
 """
 
-from shellgrip.design import Dome, GripperDesign
-from shellgrip.materials import ECOFLEX_00_30, ELITE_DOUBLE_32
-
 __all__ = ["Dome", "GripperDesign", "ELITE_DOUBLE_32", "ECOFLEX_00_30", "__version__"]
 __version__ = "0.1.0"
+
+_LAZY = {"Dome": "shellgrip.design", "GripperDesign": "shellgrip.design",
+         "ELITE_DOUBLE_32": "shellgrip.materials", "ECOFLEX_00_30": "shellgrip.materials"}
+
+
+def __getattr__(name):
+    # lazy, so that `import shellgrip.sensing` (or the rig) does not pull in JAX
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'shellgrip' has no attribute {name!r}")
