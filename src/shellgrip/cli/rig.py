@@ -255,6 +255,8 @@ def register(app: typer.Typer) -> None:
         from shellgrip.rig.simrig import SimulatedRig
 
         cfg = load_config(trial)
+        # another process runs the trial on the wall clock: no time acceleration here
+        cfg = replace(cfg, simulate=replace(cfg.simulate, speedup=1.0))
         sim = SimulatedRig(cfg, with_object=not reference, pump_port=pump_port,
                            sensor_port=sensor_port).start()
         echo(f"pump on {sim.pump_server.url}, sensor on {sim.sensor_server.url}; Ctrl-C "
