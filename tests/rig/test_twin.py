@@ -130,6 +130,18 @@ def test_curve_csv_round_trip_and_errors(pv, tmp_path):
         CavityPV(np.array([0, 2, 1.0]), np.zeros(3), V_CAV)
 
 
+def test_solver_sign_convention_and_snap_back_are_handled(tmp_path):
+    # the solvers write dVbar = (V - V0)/V0 < 0 in deflation; an arc-length path may step
+    # back in volume through a snap: the twin keeps the volume-controlled branch
+    (tmp_path / "pv_curve.csv").write_text(
+        "step,dVbar,P_Pa,P_norm\n0,0.0,0.0,0\n1,-0.1,100,0\n2,-0.2,150,0\n"
+        "3,-0.18,120,0\n4,-0.25,110,0\n5,-0.3,160,0\n")
+    pv = CavityPV.from_csv(tmp_path / "pv_curve.csv", V_CAV)
+    assert np.allclose(pv.dV / V_CAV, [0, 0.1, 0.2, 0.25, 0.3])
+    assert np.allclose(pv.P, [0, 100, 150, 110, 160])
+    assert pv.limit_point[1] == 150.0
+
+
 def test_from_design_without_solver_says_what_to_do():
     import importlib.util
 

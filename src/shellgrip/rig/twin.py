@@ -92,9 +92,25 @@ class CavityPV:
     @classmethod
     def from_arrays(cls, dV, P, V0: float, normalized: bool = False,
                     source: str = "arrays") -> CavityPV:
-        """From arrays; ``normalized=True`` means ``dV`` is dVbar = dV / V0."""
-        dV = np.asarray(dV, dtype=float)
-        return cls(dV * V0 if normalized else dV, P, V0, source)
+        """From arrays; ``normalized=True`` means ``dV`` is dVbar = dV / V0.
+
+        Either sign convention is accepted: the solvers write dVbar = (V - V0) / V0 < 0 in
+        deflation, the trial files dV > 0; a curve whose volumes run negative is flipped.
+        A path that steps back in volume (an arc-length path through a snap-back) is
+        reduced to its volume-controlled branch: the readings that advance the stroke
+        beyond every earlier one (what a syringe-driven experiment follows).
+        """
+        dV = np.asarray(dV, dtype=float) * (V0 if normalized else 1.0)
+        P = np.asarray(P, dtype=float)
+        if dV.size and np.nanmean(dV) < 0:
+            dV = -dV
+        keep = np.zeros(dV.size, dtype=bool)
+        best = -np.inf
+        for i, v in enumerate(dV):
+            if v > best:
+                keep[i] = True
+                best = v
+        return cls(dV[keep], P[keep], V0, source)
 
     @classmethod
     def from_csv(cls, path, V0: float) -> CavityPV:
@@ -124,14 +140,16 @@ class CavityPV:
             except (ValueError, IndexError):
                 raise ValueError(f"{path}:{k}: cannot read row {r}") from None
         dv_a = np.asarray(dv)
-        return cls(dv_a * V0 if norm else dv_a * 1e-6, np.asarray(p), V0, str(path))
+        return cls.from_arrays(dv_a if norm else dv_a * 1e-6, np.asarray(p), V0,
+                               normalized=norm, source=str(path))
 
     @classmethod
     def from_design(cls, design, **solver_options) -> CavityPV:
-        """Compute the curve with the axisymmetric deflation solver (when installed).
+        """Compute the curve with the deflation solver (when installed).
 
-        Calls ``shellgrip.analysis.deflate.deflate(design, **solver_options)`` and reads
-        ``dVbar`` (or ``dV``) and ``P`` (or ``P_Pa``/``pressure``) from its result.
+        Calls ``shellgrip.analysis.deflate.deflate(design, **solver_options)`` (default
+        the axisymmetric solver, stroke 0.84, no bifurcation checks: the twin needs the
+        axisymmetric P-V path) and reads ``dVbar`` and ``P_Pa`` from its result.
         """
         try:
             from shellgrip.analysis import deflate as deflate_mod
@@ -140,6 +158,10 @@ class CavityPV:
                              "available in this installation; pass a P-V curve file instead "
                              "(CSV with columns dVbar,P_Pa, e.g. from 'shellgrip deflate "
                              "--out DIR')") from None
+        from shellgrip.jaxconfig import ensure_x64
+
+        ensure_x64()
+        solver_options.setdefault("check_bifurcation", False)
         res = deflate_mod.deflate(design, **solver_options)
         V0 = design.cavity_volume
 
@@ -150,13 +172,8 @@ class CavityPV:
                     return np.asarray(v, dtype=float)
             raise ValueError(f"deflate() result has none of {names}")
 
-        try:
-            dv = get("dVbar") * V0
-        except ValueError:
-            dv = get("dV")
-        p = get("P_Pa", "P", "pressure")
-        keep = np.concatenate(([True], np.diff(dv) > 0))  # the volume-controlled branch
-        return cls(dv[keep], p[keep], V0, "shellgrip.analysis.deflate")
+        return cls.from_arrays(get("dVbar"), get("P_Pa", "P", "pressure"), V0,
+                               normalized=True, source="shellgrip.analysis.deflate")
 
     def to_csv(self, path) -> Path:
         path = Path(path)
