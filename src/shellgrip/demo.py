@@ -136,6 +136,20 @@ def step_rig(out: Path) -> dict:
     return demo_step(out)
 
 
+def step_shell_mode(out: Path) -> dict:
+    """First free-dome buckling mode in 3D (SPEC section 3), coarse shell mesh."""
+    from shellgrip.shell.demo import demo_step
+
+    return demo_step(out)
+
+
+def step_deflate3d(out: Path) -> dict:
+    """Default gripper deflated in 3D on a coarse (stated) mesh: P-V curve, deformed shape."""
+    from shellgrip.analysis.deflate3d import demo_step
+
+    return demo_step(out)
+
+
 #: (name, function) in run order; later capabilities append their steps here
 STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("theory", step_theory),
@@ -144,6 +158,7 @@ STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("payload", step_payload),
     ("rig", step_rig),
     ("sensing", step_sensing),
+    ("shell_mode", step_shell_mode),
 ]
 
 

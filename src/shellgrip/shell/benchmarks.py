@@ -142,3 +142,62 @@ def plate_case(n: int = 16, clamped: bool = False, pattern: str = "alternating",
     return BenchmarkResult(f"plate {'clamped' if clamped else 'simply supported'}", ref,
                            float(w), tolerance, f"{n}x{n}", mesh.n_points, len(model.free),
                            time.perf_counter() - t0)
+
+
+#: Free hemisphere, pole clamped over a 2 deg hole, nu = 0.4998: P_c / (E hbar^3) of the
+#: n = 2 mode from an independent Sanders-Koiter shell-of-revolution code
+#: (VERIFICATION.md #3b), keyed by (hbar, load)
+FREE_DOME_N2_REF = {
+    (0.01, "dead"): 0.5324, (0.01, "follower"): 0.5591,
+    (0.05, "dead"): 0.4945, (0.05, "follower"): 0.5136,
+    (0.1, "dead"): 0.4563, (0.1, "follower"): 0.4683,
+}
+
+
+def free_dome_case(hbar: float = 0.01, load: str = "follower", n_circ: int = 32,
+                   tolerance: float | None = None) -> BenchmarkResult:
+    """Lowest n = 2 buckling pressure of the free hemisphere (VERIFICATION.md #3b).
+
+    Tolerance: 2 % at hbar <= 0.01 and 5 % at 0.05-0.1 (the O(hbar) difference between a
+    finite-strain 3D model and linear Sanders-Koiter theory that #3b anticipates).
+    """
+    from shellgrip.design import Dome
+    from shellgrip.shell.buckling import DomeMeshSpec, buckle_dome
+
+    t0 = time.perf_counter()
+    ref = FREE_DOME_N2_REF[(hbar, load)]
+    tol = tolerance if tolerance is not None else (0.02 if hbar <= 0.01 else 0.05)
+    r = buckle_dome(Dome.from_normalized(hbar, math.pi / 2), load=load, modes=4,
+                    mesh=DomeMeshSpec(n_circ))
+    value = r.lowest_by_n.get(2, math.nan)
+    return BenchmarkResult(f"#3b free hemisphere n=2, hbar={hbar}, {load}", ref, float(value),
+                           tol, f"{n_circ} base nodes", r.n_nodes, r.ndof,
+                           time.perf_counter() - t0)
+
+
+def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
+    """Run the obstacle course; ``quick`` uses the coarse meshes of the tests (with their
+    coarse-mesh tolerances), otherwise the meshes quoted in docs/shell-formulation.md."""
+    if quick:
+        jobs = [
+            (pinched_hemisphere_case, dict(n=16)),
+            (scordelis_lo_case, dict(n=16, tolerance=0.05)),
+            (pinched_cylinder_case, dict(n=16, tolerance=0.12)),
+            (free_dome_case, dict(hbar=0.01, load="follower", n_circ=32)),
+            (free_dome_case, dict(hbar=0.01, load="dead", n_circ=32)),
+        ]
+    else:
+        jobs = [
+            (pinched_hemisphere_case, dict(n=32)),
+            (scordelis_lo_case, dict(n=32)),
+            (pinched_cylinder_case, dict(n=48)),
+        ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=64))
+             for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
+    out = []
+    for func, kw in jobs:
+        r = func(**kw)
+        if log is not None:
+            log(f"{r.benchmark}: {r.result:.6g} (ref {r.reference:.6g}, error "
+                f"{100 * r.error:+.2f} %, {r.seconds:.1f} s)")
+        out.append(r)
+    return out

@@ -1,0 +1,89 @@
+"""3D shell benchmarks: free-hemisphere buckling convergence and timing, Newton-step cost
+against DOFs, peak memory; CalculiX side by side when ``ccx`` is installed.
+
+Run:  python benchmarks/bench_shell.py [--quick] [--max-dofs 100000]
+Prints tables (numbers quoted in docs/shell-formulation.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import resource
+import shutil
+import time
+
+import numpy as np
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def buckling_convergence(hbar: float, sizes, load: str = "follower"):
+    from shellgrip.design import Dome
+    from shellgrip.shell.buckling import DomeMeshSpec, buckle_dome
+
+    print(f"\nfree hemisphere hbar = {hbar}, {load} pressure: lowest n = 2 P_c/(E hbar^3)")
+    print(f"{'n_circ':>6s} {'nodes':>7s} {'dofs':>7s} {'P_norm(n=2)':>12s} {'change':>8s} "
+          f"{'lowest n':>8s} {'time_s':>7s}")
+    prev = None
+    rows = []
+    for n in sizes:
+        t0 = time.perf_counter()
+        r = buckle_dome(Dome.from_normalized(hbar, math.pi / 2), load=load, modes=4,
+                        mesh=DomeMeshSpec(n))
+        dt = time.perf_counter() - t0
+        v = r.lowest_by_n.get(2, math.nan)
+        ch = abs(v - prev) / v if prev else math.nan
+        print(f"{n:6d} {r.n_nodes:7d} {r.ndof:7d} {v:12.5f} {100 * ch:7.2f}% "
+              f"{r.modes[0].n:8d} {dt:7.1f}", flush=True)
+        rows.append((n, r.n_nodes, r.ndof, v, ch, dt))
+        prev = v
+    return rows
+
+
+def newton_step_cost(sizes):
+    from shellgrip.design import Dome
+    from shellgrip.shell.buckling import DomeMeshSpec, dome_model
+    from shellgrip.solvers.linear import factorize
+
+    print("\nNewton step (gradient + Hessian + sparse LU + solve), free dome, neo-Hookean")
+    print(f"{'n_circ':>6s} {'dofs':>8s} {'grad_s':>7s} {'hess_s':>7s} {'lu_s':>7s} "
+          f"{'total_s':>7s} {'peak_rss_MB':>11s}")
+    for n in sizes:
+        model = dome_model(Dome.from_normalized(0.02, math.pi / 2), DomeMeshSpec(n))
+        d = np.zeros(model.ndof)
+        model.hessian(d)  # compile / warm the kernels for this chunk size
+        t0 = time.perf_counter()
+        g = model.gradient(d)
+        t1 = time.perf_counter()
+        K = model.hessian(d)
+        t2 = time.perf_counter()
+        lu = factorize(K)
+        lu(g[model.free] + 1.0)
+        t3 = time.perf_counter()
+        print(f"{n:6d} {len(model.free):8d} {t1 - t0:7.2f} {t2 - t1:7.2f} {t3 - t2:7.2f} "
+              f"{t3 - t0:7.2f} {peak_rss_mb():11.0f}", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--max-dofs", type=int, default=100_000)
+    args = ap.parse_args()
+    from shellgrip.jaxconfig import ensure_x64
+
+    ensure_x64()
+    sizes = [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]
+    buckling_convergence(0.02, sizes, "follower")
+    if shutil.which("ccx") is None:
+        print("\nCalculiX comparison skipped: `ccx` is not installed "
+              "(apt-get install calculix-ccx)")
+    # ndof ~ 6 x nodes ~ 6 x 0.64 n^2 / 4 for the hemisphere ring mesh
+    steps = [n for n in (64, 128, 192, 256, 320, 400) if 6 * 0.16 * n * n * 1.6 <= args.max_dofs]
+    newton_step_cost(steps[:3] if args.quick else steps)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,50 @@
+"""Demo step: the first free-dome buckling mode in 3D (SPEC section 3)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_mode(mesh, u, path, title: str = "") -> Path:
+    """3D surface plot of the mesh displaced by ``u`` (n, 3) (m), coloured by |u|."""
+    from shellgrip.plots import new_figure, save
+
+    fig, _ = new_figure(1, 1, figsize=(6.0, 5.0))
+    fig.clf()
+    ax = fig.add_subplot(111, projection="3d")
+    x = mesh.points + u
+    mag = np.linalg.norm(u, axis=1)
+    surf = ax.plot_trisurf(x[:, 0], x[:, 1], x[:, 2], triangles=mesh.triangles,
+                           cmap="viridis", linewidth=0.1, edgecolor="k", antialiased=True)
+    surf.set_array(mag[mesh.triangles].mean(axis=1))
+    ax.set_box_aspect((1, 1, 0.5))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.view_init(elev=25, azim=35)
+    ax.set_title(title)
+    fig.colorbar(surf, ax=ax, shrink=0.6, label="|mode| (m, scaled)")
+    save(fig, path)
+    return Path(path)
+
+
+def demo_step(out: Path) -> dict:
+    """First buckling mode of the default free dome (hbar = 0.052, hemisphere, follower
+    pressure) on a coarse 3D mesh (32 base nodes): PNG + VTU."""
+    from shellgrip.design import Dome
+    from shellgrip.jaxconfig import ensure_x64
+    from shellgrip.mesh import write_mesh
+    from shellgrip.shell.buckling import DomeMeshSpec, mode_shape
+
+    ensure_x64()
+    out = Path(out)
+    dome = Dome()
+    mesh, u, pc, n = mode_shape(dome, DomeMeshSpec(32), load="follower")
+    png = plot_mode(mesh, u, out / "shell_free_dome_mode1.png",
+                    f"free dome, first mode: n = {n}, P_c/(E hbar^3) = "
+                    f"{pc / (dome.E * dome.hbar ** 3):.3f}")
+    vtu = write_mesh(out / "shell_free_dome_mode1.vtu", mesh, displacement=u)
+    return {"P_c_Pa": pc, "P_norm": pc / (dome.E * dome.hbar**3), "n": n,
+            "mesh_nodes": mesh.n_points, "files": [str(png), str(vtu)]}

@@ -1,0 +1,46 @@
+"""Quick versions of the shell obstacle course (coarse meshes; the tolerance stated is the
+coarse-mesh one, the converged tables are in docs/shell-formulation.md)."""
+
+import math
+
+import pytest
+
+from shellgrip.shell import benchmarks as b
+
+
+def test_plate_bending_converges_at_second_order():
+    """Simply supported square plate, uniform load: w_c = 0.00406 q a^4 / D
+    (Timoshenko & Woinowsky-Krieger, Table 8)."""
+    e8 = b.plate_case(8).error
+    e16 = b.plate_case(16).error
+    assert abs(e16) < 0.02
+    rate = math.log2(abs(e8) / abs(e16))
+    assert 1.6 < rate < 2.6
+
+
+def test_pinched_hemisphere_within_2_percent():
+    """MacNeal-Harder hemisphere with an 18 deg hole, 0.094 (VERIFICATION.md #5)."""
+    r = b.pinched_hemisphere_case(16)
+    assert r.passed, r.to_dict()
+
+
+def test_scordelis_lo_coarse():
+    """Scordelis-Lo roof, 0.3024 (VERIFICATION.md #6): 16x16 quarter is -3.9 %; the 2 %
+    figure needs 32x32 (docs)."""
+    r = b.scordelis_lo_case(16, tolerance=0.05)
+    assert r.passed, r.to_dict()
+
+
+def test_pinched_cylinder_coarse():
+    """Pinched cylinder, 1.8248e-5 (VERIFICATION.md #7): converges from above; 16x16
+    crossed octant is +9.5 % (3 % needs 48x48, docs)."""
+    r = b.pinched_cylinder_case(16, tolerance=0.12)
+    assert r.passed, r.to_dict()
+
+
+@pytest.mark.parametrize("load", ["follower", "dead"])
+def test_free_hemisphere_n2_against_sanders_koiter(load):
+    """Free hemisphere hbar = 0.01, n = 2 (VERIFICATION.md #3b: 0.5591 follower, 0.5324
+    dead) within 2 % on the coarse 32-node base ring."""
+    r = b.free_dome_case(0.01, load, n_circ=32)
+    assert r.passed, r.to_dict()
