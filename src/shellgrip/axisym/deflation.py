@@ -356,3 +356,76 @@ def _first_limit_point(dVbar, P, Pscale):
                 xm, pm = x[1], float(P[i])
             return {"dVbar": float(-xm), "P_Pa": pm, "P_norm": pm / Pscale}
     return None
+
+
+def volume_controlled_path(model: AxisymModel, dV_targets, *, V0: float, P_scale: float,
+                           max_cuts: int = 8) -> dict:
+    """Equilibria of a closed shell of revolution at prescribed volume changes.
+
+    Generic volume control (used for the balloon of VERIFICATION.md #4): unknowns (q, P),
+    equations grad U + P grad V = 0, V(q) - V(0) = dV, with P the external pressure (Pa,
+    negative when inflating).  Targets are visited in order with a secant predictor; a
+    failed step is cut in halves up to ``max_cuts`` times.
+
+    Args:
+        model: a closed shell (e.g. :func:`shellgrip.axisym.mesh.balloon_mesh`).
+        dV_targets: (m,) volume changes (m^3).
+        V0: volume scale (m^3) of the constraint residual.
+        P_scale: pressure scale (Pa) of the force residual.
+
+    Returns:
+        dict with ``P_Pa`` (m,), ``states`` (m, n_dof) and ``iterations`` (m,).
+    """
+    n = model.n_dof
+    Fs = P_scale * V0 ** (2.0 / 3.0)
+    Vref = model.volume_derivatives(np.zeros(n))[0]
+    cache: dict = {}
+
+    def ev(q):
+        key = q.tobytes()
+        if cache.get("key") != key:
+            _, gU, K = model.energy_derivatives(q)
+            V, gV, HV = model.volume_derivatives(q)
+            cache.update(key=key, val=(gU, K, V, gV, HV))
+        return cache["val"]
+
+    def solve(guess, dV):
+        def res(y):
+            gU, _, V, gV, _ = ev(y[:n])
+            return np.append((gU + y[n] * gV) / Fs, (V - Vref - dV) / V0)
+
+        def tan(y):
+            _, K, _, gV, HV = ev(y[:n])
+            return bordered_matrix((K + y[n] * HV) / Fs, gV / Fs, gV / V0, 0.0)
+
+        return newton(res, tan, guess, options=NewtonOptions(rtol=0.0, atol=1e-9, max_iter=16))
+
+    y = np.zeros(n + 1)
+    prev_y, prev_dv, dv_now = y.copy(), 0.0, 0.0
+    P, states, iters = [], [], []
+    for target in np.asarray(dV_targets, dtype=float):
+        sub = [target]
+        cuts = 0
+        while sub:
+            goal = sub[0]
+            if dv_now != prev_dv:
+                guess = y + (y - prev_y) * ((goal - dv_now) / (dv_now - prev_dv))
+            else:
+                guess = y.copy()
+            r = solve(guess, goal)
+            if not r.converged:
+                r = solve(y.copy(), goal)
+            if not r.converged:
+                cuts += 1
+                if cuts > max_cuts:
+                    raise RuntimeError(f"volume control: no convergence at dV = {goal:.4g} m^3 "
+                                       f"(residuals {r.residual_norms})")
+                sub.insert(0, 0.5 * (dv_now + goal))
+                continue
+            prev_y, prev_dv = y, dv_now
+            y, dv_now = r.x, goal
+            sub.pop(0)
+        P.append(y[n])
+        states.append(y[:n].copy())
+        iters.append(r.iterations)
+    return {"P_Pa": np.array(P), "states": np.array(states), "iterations": np.array(iters)}

@@ -19,7 +19,10 @@ Degrees of freedom, per branch node (the flattened layout used everywhere in
 
 Ends of a branch: ``"clamped"`` (a = b = c = beta = 0), ``"free"``, ``"axis"`` (the branch
 reaches r = 0: regularity conditions per harmonic) and ``"joint"`` (shares a, b, c and beta
-with the node of another branch: a rigid joint, equal displacement and equal rotation).
+with the node of another branch: a rigid joint, equal displacement and equal rotation) and
+``"sliding"`` (a cylinder end on a plane of symmetry z = const: c = beta = 0, the slice of
+a long tube in plane strain) and ``"pole"`` (an axis end that also holds the axial position,
+removing the rigid translation of a free closed shell).
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from shellgrip.materials.models import Material
 MERIDIAN_GAUSS = 4
 
 _KINDS = ("sphere", "cylinder", "plate")
-_ENDS = ("clamped", "free", "axis", "joint")
+_ENDS = ("clamped", "free", "axis", "joint", "sliding", "pole")
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,9 +157,16 @@ class MeridianMesh:
                 cond = getattr(br, end)
                 if cond == "clamped":
                     fixed.update((node, d) for d in (A, B, C, BETA) if d is not None)
-                elif cond == "axis":
+                elif cond == "sliding":
+                    if br.kind != "cylinder":
+                        raise ValueError("a 'sliding' end (symmetry plane z = const) needs a "
+                                         f"cylinder branch, got {br.kind!r}")
+                    fixed.update((node, d) for d in (C, BETA))
+                elif cond in ("axis", "pole"):
                     if not harmonic or n == 0:
                         fixed.update((node, d) for d in (A, B, BETA) if d is not None)
+                        if cond == "pole":  # also hold the axial rigid translation
+                            fixed.add((node, C))
                     elif n == 1:
                         fixed.add((node, C))
                         tie[(node, B)] = (node, A, -1.0)
@@ -237,11 +247,15 @@ def dome_mesh(dome, n_elements: int | None = None) -> MeridianMesh:
 
 
 def band_mesh(radius: float, length: float, h: float, material: Material,
-              n_elements: int = 8) -> MeridianMesh:
-    """A short cylindrical band with free edges (the ring of VERIFICATION.md #1)."""
+              n_elements: int = 8, ends: str = "sliding") -> MeridianMesh:
+    """A short cylindrical band (the ring / long tube of VERIFICATION.md #1).
+
+    ``ends="sliding"`` puts both edges on symmetry planes: the band is a slice of an
+    infinitely long tube in plane strain; ``"free"`` gives a free-edged ring band.
+    """
     nodes = graded_nodes(0.0, length, n_elements, "none")
     return MeridianMesh((Branch("band", "cylinder", radius, nodes, h, material,
-                                start="free", end="free", z0=0.5 * length),))
+                                start=ends, end=ends, z0=0.5 * length),))
 
 
 def balloon_mesh(radius: float, t: float, material: Material,
@@ -249,7 +263,7 @@ def balloon_mesh(radius: float, t: float, material: Material,
     """A complete sphere from pole to pole (both ends on the axis): the balloon of #4."""
     nodes = graded_nodes(0.0, math.pi * radius, n_elements, "none")
     return MeridianMesh((Branch("balloon", "sphere", radius, nodes, t, material,
-                                start="axis", end="axis"),))
+                                start="pole", end="axis"),))
 
 
 #: default element counts of the gripper's shell and film branches

@@ -323,6 +323,15 @@ class AxisymModel:
         qpad = np.append(q, 0.0)
         return qpad[np.where(self.index < 0, self.n_dof, self.index)] * self.sign
 
+    def state_scale(self, length: float) -> np.ndarray:
+        """(n_dof,) typical magnitudes of the state DOFs: ``length`` (m) for a, c and 1 for
+        eps, beta (for arc-length metrics and scaled norms)."""
+        s = np.ones(self.n_dof)
+        for d in (0, 1):
+            ok = self.index[:, d] >= 0
+            s[self.index[ok, d]] = length
+        return s
+
     def _branch_nodes(self, bd, qn):
         lo = bd.elem_nodes[0, 0]
         return qn[lo: lo + bd.branch.n_nodes]
