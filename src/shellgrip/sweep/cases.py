@@ -7,7 +7,8 @@ design from its raw numbers, dispatches on ``settings.solver`` and never raises:
 
 Solvers:
 
-``"axisym"`` -- the axisymmetric SCREEN (:func:`axisym_screen`).  The axisymmetric path
+``"axisym"`` -- the axisymmetric SCREEN (:func:`axisym_screen`, on the axisymmetric
+volume-controlled path of :mod:`shellgrip.axisym.deflation`).  The axisymmetric path
 cannot follow a shell after it leaves axisymmetry, so it cannot compute M_CF nor see the
 post-buckling drop of a non-axisymmetric snap.  The screen therefore classifies from what
 the axisymmetric analysis does show, and says how sure it is; it is not the 3D
@@ -25,7 +26,6 @@ with keys ``metrics`` (see :data:`shellgrip.sweep.store.METRIC_COLUMNS`), ``curv
 from __future__ import annotations
 
 import importlib
-import math
 import os
 import socket
 import time
@@ -78,37 +78,63 @@ def case_function(solver: str):
         raise ValueError(f"custom case function {solver!r} cannot be imported: {exc}") from None
 
 
-def _curve_columns(curve) -> dict:
-    """The P-V curve of a deflation result as {dVbar, P_Pa, P_norm} float lists."""
-    return {c: np.asarray(curve[c], dtype=float).tolist() for c in ("dVbar", "P_Pa", "P_norm")}
-
-
-def _import_deflate():
-    try:
-        from shellgrip.analysis.deflate import deflate
-    except ImportError as exc:
-        raise SolverUnavailable(
-            f"shellgrip.analysis.deflate is not available in this installation ({exc})"
-        ) from None
-    return deflate
+#: harmonics the screen checks for bifurcation: the two-lobe mode n = 2 and up (n = 1 is
+#: not one of SPEC's regime signatures; ``options={"harmonics": [1, ...]}`` adds it)
+SCREEN_HARMONICS = tuple(range(2, 13))
 
 
 def axisym_screen(design, settings: SweepSettings) -> dict:
     """Screen one design with the axisymmetric deflation (an approximation of the regime).
 
-    See the module docstring; the rules are in :func:`screen_from_deflation`.
+    Runs :func:`shellgrip.axisym.deflation.gripper_deflation` (volume control, harmonic
+    stability checks at every converged point) up to the first non-axisymmetric
+    bifurcation or the end of the stroke, and applies
+    :func:`shellgrip.sweep.screen.screen_regime`.  The stored curve ends at the bifurcation:
+    beyond it the axisymmetric path is no longer the gripper's.  ``settings.mesh`` is the
+    number of shell meridian elements (film elements: the solver default);
+    ``settings.options`` may set ``harmonics`` (default n = 2..12), ``film_elements``,
+    ``step``, ``step_min``, ``step_max``.
+
+    A run that fails to converge before the screen could decide (no bifurcation and no
+    drop yet) raises with the solver's message; one that fails after a bifurcation was
+    found still gives the screen (the path beyond is not used).
     """
-    deflate = _import_deflate()
-    kw = {"solver": "axisym", "to": settings.to}
-    if settings.mesh is not None:
-        kw["mesh"] = settings.mesh
-    kw.update(settings.options)
-    res = deflate(design, **kw)
-    return screen_from_deflation(res, settings)
+    try:
+        from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
+    except ImportError as exc:
+        raise SolverUnavailable(f"the axisymmetric deflation is not available ({exc})") \
+            from None
+    from shellgrip.sweep.screen import screen_regime
 
-
-def screen_from_deflation(res, settings: SweepSettings) -> dict:  # pragma: no cover - filled in
-    raise SolverUnavailable("the axisymmetric screen needs shellgrip.analysis.deflate")
+    opts = dict(settings.options)
+    harmonics = tuple(int(n) for n in opts.pop("harmonics", SCREEN_HARMONICS))
+    dopt = DeflationOptions(to=settings.to, harmonics=harmonics,
+                            shell_elements=settings.mesh, stop_at_bifurcation=True, **opts)
+    res = gripper_deflation(design, dopt)
+    bif = res["first_bifurcation"]
+    lim = res["first_limit_point"]
+    v, p = np.asarray(res["dVbar"]), np.asarray(res["P_Pa"])
+    stopped_early = not res["completed"] and bif is None
+    scr = screen_regime(
+        v, p, bifurcation=(bif["dVbar"], bif["P_Pa"], bif["n"]) if bif else None,
+        limit=(lim["dVbar"], lim["P_Pa"]) if lim else None, stroke=settings.to,
+        dv_step=settings.dv_step, dc_threshold=settings.dc_threshold,
+        cf_threshold=settings.cf_threshold, uncertain_margin=settings.uncertain_margin)
+    if stopped_early and scr.regime != 1:
+        raise RuntimeError(f"axisymmetric deflation stopped at dVbar = {v[-1]:.4f} before the "
+                           f"screen could decide: {res['message']}")
+    details = {
+        "screen": True, "reason": scr.reason, "certainty_terms": scr.terms,
+        "first_bifurcation": bif, "first_limit_point": lim,
+        "contact_start": res["contact_start"], "completed": res["completed"],
+        "message": res["message"], "harmonics": list(harmonics), "mesh": res["mesh"],
+        "timings_s": res["timings_s"],
+        "note": "axisymmetric screen: M_CF not computed, post-buckling not followed",
+    }
+    return {"metrics": scr.metrics(),
+            "curve": {"dVbar": v.tolist(), "P_Pa": p.tolist(),
+                      "P_norm": np.asarray(res["P_norm"]).tolist()},
+            "details": details}
 
 
 def shell_available() -> tuple[bool, str]:
@@ -170,7 +196,3 @@ def shell_case(design, settings: SweepSettings) -> dict:
                   "P_norm": (res.P / (design.shell.E * design.hbar**3)).tolist()},
         "details": summary,
     }
-
-
-def finite_or_none(x):
-    return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x
