@@ -67,6 +67,19 @@ def test_sensor_garbage_is_counted_and_the_trial_completes(make_trial):
     assert tr.extra["syringe_dV_mL"].max() == pytest.approx(12.0, abs=0.02)  # last sample
 
 
+def test_sensor_cable_pulled_mid_trial_stops_pump_and_arm(make_trial):
+    p = make_trial(out="dead.csv", speedup=8.0, steps=SHORT,
+                   simulate_extra='sensor_dead_at = "3s"')
+    res = run_trial(load_config(p), simulate=True, reference=True, log=quiet)
+    assert res.aborted is not None and res.aborted.startswith("sensor:")
+    tr = read_trial(res.path)
+    fault = res.ground_truth["faults_injected"][0]
+    assert fault["fault"] == "sensor_dead"
+    assert 1.5 < tr.t[-1] <= fault["t_s"] + 0.3
+    # the pump was stopped well before its 12 mL target
+    assert tr.extra["syringe_dV_mL"][-1] < 12.0
+
+
 def test_sigkill_mid_trial_leaves_a_valid_csv(make_trial, tmp_path):
     speedup = 3.0
     p = make_trial(out="killed.csv", speedup=speedup)

@@ -142,6 +142,29 @@ def test_solver_sign_convention_and_snap_back_are_handled(tmp_path):
     assert pv.limit_point[1] == 150.0
 
 
+SOLVER_CURVE = __import__("pathlib").Path(__file__).parent / "data" / "axisym_default_pv.csv"
+
+
+def test_twin_on_the_axisymmetric_solver_curve():
+    # the stored output of shellgrip.analysis.deflate for the default design (see the
+    # file's header): dVbar < 0 in the solver's convention, read as volume loss
+    from shellgrip import GripperDesign
+
+    V0 = GripperDesign().cavity_volume
+    pv = CavityPV.from_csv(SOLVER_CURVE, V0)
+    assert pv.dV[0] == 0.0 and pv.dV[-1] / V0 == pytest.approx(0.8)
+    assert np.all(np.diff(pv.dV) > 0)
+    s = np.linspace(0, 25 * ML, 120)
+    for v_syr in (50 * ML, 100 * ML, 150 * ML):
+        tw = DigitalTwin(pv, V_syringe0=v_syr, V_tubes=5 * ML)
+        p = np.array([tw.update(0.0, si) for si in s])
+        dvc = cavity_volume_change(s, p, tw.V0_sys)
+        # Boyle-corrected samples lie on the solver's curve
+        assert np.max(np.abs(p - pv.pressure(dvc))) < 1e-6
+    # a kPa-range curve: the gas takes up a visible part of the stroke
+    assert s[-1] - dvc[-1] > 1 * ML
+
+
 def test_from_design_without_solver_says_what_to_do():
     import importlib.util
 

@@ -195,6 +195,7 @@ class SimulateConfig:
     seed: int = 0
     pump_silent_at: float | None = None  # fault injection: pump stops answering at t (s)
     sensor_garbage_at: float | None = None  # fault injection: garbage burst at t (s)
+    sensor_dead_at: float | None = None  # fault injection: sensor connection closes at t
 
 
 @dataclass(frozen=True)
@@ -380,7 +381,7 @@ def parse_config(data: dict, source: str = "<toml>", base_dir: Path | None = Non
     _check_keys(m, {"speedup", "curve", "use_solver", "object_radius", "object_top_z",
                     "hold_stiffness", "touch_gap", "film_offset", "noise", "offset", "garbage_prob",
                     "drop_prob", "stall_pressure", "seed", "pump_silent_at",
-                    "sensor_garbage_at"}, w)
+                    "sensor_garbage_at", "sensor_dead_at"}, w)
     curve = _get(m, "curve", str, None, w)
     sim = SimulateConfig(
         speedup=_get(m, "speedup", float, 1.0, w),
@@ -398,7 +399,8 @@ def parse_config(data: dict, source: str = "<toml>", base_dir: Path | None = Non
         stall_pressure=_q(m, "stall_pressure", "pressure", 3900.0, "Pa", w),
         seed=_get(m, "seed", int, 0, w),
         pump_silent_at=_q(m, "pump_silent_at", "time", None, "s", w),
-        sensor_garbage_at=_q(m, "sensor_garbage_at", "time", None, "s", w))
+        sensor_garbage_at=_q(m, "sensor_garbage_at", "time", None, "s", w),
+        sensor_dead_at=_q(m, "sensor_dead_at", "time", None, "s", w))
     if not sim.speedup > 0:
         raise ConfigError(f"{w}.speedup must be > 0, got {sim.speedup}")
     return TrialConfig(name=name, out=out, reference_trial=ref, pump=pump, sensor=sensor,

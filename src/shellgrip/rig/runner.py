@@ -41,6 +41,9 @@ from shellgrip.rig.config import ML, TrialConfig
 from shellgrip.rig.pump import PHDUltra, PumpError
 from shellgrip.rig.sensor import PressureSensor, SensorCalibration, counts_to_pressure
 
+#: wall seconds without a sensor sample that stop a trial
+SENSOR_SILENCE_S = 2.0
+
 
 @dataclass(frozen=True)
 class TrialResult:
@@ -347,6 +350,7 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
         next_progress = time.monotonic()
         last_written_t = -math.inf
         last_p = 0.0
+        last_sample_wall = time.monotonic()
         t_final = math.inf
         pump_running = False
         done = False
@@ -420,7 +424,18 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
             begin_step(0, t_start)
             while not done and aborted is None:
                 now = clock.now()
-                pending.extend(sensor.read())
+                try:
+                    got = sensor.read()
+                except OSError as exc:  # cable pulled, board gone
+                    aborted = f"sensor: {exc}"
+                    break
+                if got:
+                    pending.extend(got)
+                    last_sample_wall = time.monotonic()
+                elif time.monotonic() - last_sample_wall > SENSOR_SILENCE_S:
+                    aborted = (f"sensor: no samples for {SENSOR_SILENCE_S:g} s (stats "
+                               f"{sensor.stats.to_dict()})")
+                    break
                 # arm moves due now
                 while moves and moves[0][0] <= now:
                     _, pose = moves.pop(0)
@@ -498,7 +513,10 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
         t_last = min(t_final, track.t_known)
         wall_end = time.monotonic() + 1.0
         while time.monotonic() < wall_end:
-            got = sensor.read()
+            try:
+                got = sensor.read()
+            except OSError:
+                break
             pending.extend(got)
             if pending and pending[-1].t_device + dev_offset >= t_last:
                 break
@@ -506,7 +524,10 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
         if aborted is not None:
             # samples after the last pump reading have no known syringe volume: they are
             # kept, raw, in a side file instead of being given an invented volume
-            pending.extend(sensor.read())
+            try:
+                pending.extend(sensor.read())
+            except OSError:
+                pass
             if pending:
                 side = out.with_name(out.stem + "_unsynced.csv")
                 with open(side, "w") as fh:

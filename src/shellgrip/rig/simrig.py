@@ -18,7 +18,8 @@ truth's ``pv_source``).
 
 Fault injection (``[simulate]``): ``pump_silent_at`` (the pump stops answering that many
 seconds after the trial's start), ``sensor_garbage_at`` (a burst of binary garbage),
-``garbage_prob`` and ``drop_prob`` (per-sample faults).
+``sensor_dead_at`` (the sensor's connection closes, like a pulled cable), ``garbage_prob``
+and ``drop_prob`` (per-sample faults).
 """
 
 from __future__ import annotations
@@ -107,7 +108,8 @@ class SimulatedRig:
             cfg, pump=replace(cfg.pump, port=self.pump_server.url),
             sensor=replace(cfg.sensor, port=self.sensor_server.url, reset_wait_s=0.0))
         s = cfg.simulate
-        if s.pump_silent_at is not None or s.sensor_garbage_at is not None:
+        if any(x is not None for x in (s.pump_silent_at, s.sensor_garbage_at,
+                                       s.sensor_dead_at)):
             self._faults = threading.Thread(target=self._inject, daemon=True, name="faults")
             self._faults.start()
         return self
@@ -127,7 +129,9 @@ class SimulatedRig:
             todo.append((s.pump_silent_at, "pump_silent", self.pump_server.go_silent))
         if s.sensor_garbage_at is not None:
             todo.append((s.sensor_garbage_at, "sensor_garbage", self.sensor_server.emit_garbage))
-        todo.sort()
+        if s.sensor_dead_at is not None:
+            todo.append((s.sensor_dead_at, "sensor_dead", self.sensor_server.stop))
+        todo.sort(key=lambda x: x[0])
         while todo and not self._stop.is_set():
             if self.clock.now() >= self.t_trial + todo[0][0]:
                 t, name, f = todo.pop(0)
