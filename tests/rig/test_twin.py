@@ -165,12 +165,27 @@ def test_twin_on_the_axisymmetric_solver_curve():
     assert s[-1] - dvc[-1] > 1 * ML
 
 
-def test_from_design_without_solver_says_what_to_do():
-    import importlib.util
+def test_from_design_reads_the_solver_result(monkeypatch):
+    # the adapter only (the solver itself takes minutes): deflate() is replaced by the
+    # stored result of the real solver, in its own convention (dVbar <= 0, P_Pa)
+    from types import SimpleNamespace
 
     from shellgrip import GripperDesign
+    from shellgrip.analysis import deflate as deflate_mod
 
-    if importlib.util.find_spec("shellgrip.analysis.deflate") is not None:
-        pytest.skip("the deflation solver is installed")
-    with pytest.raises(ValueError, match="curve file"):
-        CavityPV.from_design(GripperDesign())
+    rows = [r.split(",") for r in SOLVER_CURVE.read_text().splitlines()
+            if r and not r.startswith("#")][1:]
+    stored = SimpleNamespace(dVbar=np.array([float(r[1]) for r in rows]),
+                             P_Pa=np.array([float(r[2]) for r in rows]))
+    seen = {}
+
+    def fake_deflate(design, **kw):
+        seen.update(kw)
+        return stored
+
+    monkeypatch.setattr(deflate_mod, "deflate", fake_deflate)
+    d = GripperDesign()
+    pv = CavityPV.from_design(d, to=0.8)
+    assert seen == {"to": 0.8, "check_bifurcation": False}
+    assert np.allclose(pv.dV, -stored.dVbar * d.cavity_volume)
+    assert pv.source == "shellgrip.analysis.deflate"
