@@ -28,7 +28,7 @@ def test_late_bifurcation_or_limit_soon_after_is_uncertain():
     r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 2), limit=(-0.33, 330.0))
     assert r.certainty == pytest.approx(0.1) and r.uncertain
     r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 1))
-    assert r.certainty == 0.0 and r.uncertain
+    assert r.regime is Regime.CONSTRUCTIVE and r.certainty == 0.0 and r.uncertain
 
 
 def test_drop_before_bifurcation_is_destructive():
@@ -43,6 +43,16 @@ def test_drop_before_bifurcation_is_destructive():
     # the same drop AFTER the bifurcation is not on the physical path: constructive
     r = screen_regime(V, p, bifurcation=(-0.1, 100.0, 2))
     assert r.regime is Regime.CONSTRUCTIVE and r.M_DC == 0.0
+
+
+def test_higher_modes_are_destructive_candidates():
+    # n = 8 at dVbar = -0.36: clamped-cap wrinkling -> destructive, certainty min(drop 1,
+    # stroke (0.84-0.36)/0.84, mode 1) = 0.5714; n = 3 is ambiguous: certainty 0
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8))
+    assert r.regime is Regime.DESTRUCTIVE and r.onset_method == "bifurcation n=8"
+    assert r.certainty == pytest.approx(0.48 / 0.84) and not r.uncertain
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 3))
+    assert r.regime is Regime.DESTRUCTIVE and r.certainty == 0.0 and r.uncertain
 
 
 def test_no_bifurcation_is_film_deformation():

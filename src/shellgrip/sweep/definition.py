@@ -163,9 +163,16 @@ def canonical_json(obj) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"))
 
 
+#: version of each built-in case function's rules: bumped when a change would alter stored
+#: results, so that old rows are not mistaken for new ones (they get other keys)
+CASE_VERSIONS = {"axisym": "screen-2", "shell": "deflate3d-1"}
+
+
 def case_key(design: dict, settings: SweepSettings) -> str:
-    """sha256 (hex) of the canonical JSON of the design spec and the settings."""
-    text = canonical_json({"design": design, "settings": settings.to_dict()})
+    """sha256 (hex) of the canonical JSON of the design spec, the settings and the version
+    of the solver's case rules (:data:`CASE_VERSIONS`)."""
+    text = canonical_json({"design": design, "settings": settings.to_dict(),
+                           "version": CASE_VERSIONS.get(settings.solver, "custom")})
     return hashlib.sha256(text.encode()).hexdigest()
 
 

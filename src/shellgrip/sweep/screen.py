@@ -10,23 +10,33 @@ axisymmetric analysis does show:
    non-axisymmetric bifurcation: M_DC of the curve up to the bifurcation (or the whole
    stroke), resampled at the uniform dVbar step, exceeds the M_DC threshold (a snap of the
    clamped-cap kind, SPEC section 5 regime 1);
-2. **constructive candidate** -- otherwise, a bifurcation with n >= 2 within the stroke
-   (the free-dome two-lobe mode appears; the 3D M_CF above threshold is assumed, not
-   computed);
-3. **film deformation candidate** -- otherwise (no bifurcation within the stroke and no
+2. **constructive candidate** -- otherwise, a first bifurcation with n = 2: the free-dome
+   two-lobe mode (SPEC section 3) appears; the 3D M_CF above threshold is assumed, not
+   computed;
+3. **destructive candidate** -- otherwise, a first bifurcation with n >= 3: a wrinkling
+   mode of a shell whose edge the film holds like a clamp (clamped spherical caps buckle
+   in such modes and snap); the snap itself is assumed, not computed;
+4. **film deformation candidate** -- otherwise (no bifurcation within the stroke and no
    drop: the shell stays axisymmetric, the film takes the volume).
+
+An n = 1 first bifurcation (only if n = 1 is among the checked harmonics) is reported as
+a constructive candidate with certainty 0, i.e. always left to 3D.
 
 Certainty (>= 0; 0 on a class boundary), the smallest of the terms that apply:
 
-* destructive: (M_DC - t_DC) / t_DC;
-* constructive and film: (t_DC - M_DC) / t_DC (how far from a snap);
-* constructive: (stroke - s_B) / stroke (a bifurcation just before the end of the stroke
-  leaves little stroke to ovalise the equator past t_CF), and (s_L - s_B) / s_B when an
-  axisymmetric limit point follows the bifurcation at s_L (the 3D branch may snap);
-  an n = 1 bifurcation (tilting, not the two-lobe mode) gives 0;
-* film: (s_B - stroke) / stroke when the first bifurcation is known beyond the stroke, or
-  the solver's stability margin at the end of the stroke when it gives one; when neither
-  is known, no term (the margin to the nearest bifurcation is not available).
+* drop: (M_DC - t_DC) / t_DC for rule 1, (t_DC - M_DC) / t_DC otherwise (how far from a
+  snap);
+* stroke_left (rules 2, 3): (stroke - s_B) / stroke -- a bifurcation just before the end
+  of the stroke leaves little stroke for the post-buckling that decides the regime;
+* limit_after (rules 2, 3): (s_L - s_B) / s_B when an axisymmetric limit point follows the
+  bifurcation at s_L (only when the path was followed past the bifurcation);
+* mode (rules 2, 3): 0 for n = 3 (next to the two-lobe mode: ambiguous) and n = 1, else 1;
+* film (rule 4): (s_B - stroke) / stroke when the first bifurcation is known beyond the
+  stroke, or the solver's stability margin at the end of the stroke when it gives one;
+  when neither is known there is no such term (the margin to the nearest bifurcation is
+  not available).
+
+These terms are heuristics of the screen, not error bounds.
 
 A design is *uncertain* when its certainty is below ``uncertain_margin``; ``--screen``
 sends those to 3D.
@@ -135,18 +145,21 @@ def screen_regime(
     else:
         terms["drop"] = (dc_threshold - m_dc) / dc_threshold
         if bifurcation is not None:
-            regime = Regime.CONSTRUCTIVE
+            regime = Regime.CONSTRUCTIVE if n_B <= 2 else Regime.DESTRUCTIVE
             onset = (float(bifurcation[0]), float(bifurcation[1]), f"bifurcation n={n_B}")
             terms["stroke_left"] = (stroke - s_B) / stroke
             if limit is not None and abs(limit[0] - v[0]) > s_B:
                 terms["limit_after"] = (abs(limit[0] - v[0]) - s_B) / max(s_B, 1e-12)
-            if n_B < 2:
-                terms["mode"] = 0.0
-                reason = (f"first bifurcation is n={n_B} (not the two-lobe mode) at "
-                          f"dVbar={bifurcation[0]:.3f}")
-            else:
-                reason = (f"the shell leaves axisymmetry in the n={n_B} mode at "
+            terms["mode"] = 1.0 if n_B == 2 or n_B >= 4 else 0.0
+            if n_B == 2:
+                reason = (f"the shell leaves axisymmetry in the two-lobe n=2 mode at "
                           f"dVbar={bifurcation[0]:.3f} without a prior pressure drop")
+            elif n_B == 1:
+                reason = (f"first bifurcation is n=1 (not the two-lobe mode) at "
+                          f"dVbar={bifurcation[0]:.3f}: left to 3D")
+            else:
+                reason = (f"first bifurcation is the n={n_B} wrinkling mode of an edge-held "
+                          f"(clamped-cap-like) shell at dVbar={bifurcation[0]:.3f}")
         else:
             regime = Regime.FILM
             onset = (math.nan, math.nan, "none")
