@@ -2,8 +2,9 @@
 
 A shell of revolution is one or more *branches*, each a meridian curve X(S) = (R0(S), Z0(S))
 parametrised by its reference arc length S (m), split into cubic Hermite elements.  The
-reference geometry is exact (sphere, cylinder or flat plate), evaluated at the Gauss points;
-the displacement is Hermite-interpolated, so the reference state is strain-free exactly.
+nodes sit on the exact curve (sphere, cylinder or flat plate) with its exact unit tangents;
+between them the reference and the current meridians are both Hermite-interpolated
+(isoparametric, O(L^4) from the exact sphere), so the reference state is strain-free.
 
 Degrees of freedom, per branch node (the flattened layout used everywhere in
 :mod:`shellgrip.axisym`):

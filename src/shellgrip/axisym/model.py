@@ -76,11 +76,14 @@ class _BranchData:
             N0[e], N1[e], N2[e] = _hermite(xi, L[e])
         self.N = np.stack([N0, N1, N2], axis=2)  # (ne, ng, 3, 4)
         self.w = 0.5 * gw[None, :] * L[:, None]  # (ne, ng) weights in S (m)
-        Sg = S[:-1, None] + xi[None, :] * L[:, None]
-        X, X1, X2 = branch.geometry(Sg.ravel())
-        ref = kin.axisymmetric_jet(*(jnp.asarray(v) for v in (
-            X[:, 0], X1[:, 0], X2[:, 0], X[:, 1], X1[:, 1], X2[:, 1])))
-        self.ref_jet = np.moveaxis(np.asarray(ref), -1, 0).reshape(ne, MERIDIAN_GAUSS, 6, 3)
+        # isoparametric reference: the Hermite interpolant of the exact nodal positions and
+        # unit tangents (O(L^4) from the exact curve), so that q = 0 is exactly strain-free
+        Xn_, Tn_, _ = branch.geometry(S)
+        e = np.arange(ne)
+        Hr = np.stack([Xn_[e, 0], Tn_[e, 0], Xn_[e + 1, 0], Tn_[e + 1, 0]], -1)
+        Hz = np.stack([Xn_[e, 1], Tn_[e, 1], Xn_[e + 1, 1], Tn_[e + 1, 1]], -1)
+        self.ref_jet = _axisym_jet_np(np.einsum("egdk,ek->egd", self.N, Hr),
+                                      np.einsum("egdk,ek->egd", self.N, Hz))
         Xn, Tn, _ = branch.geometry(S)
         self.Xn = Xn  # (n_nodes, 2)
         self.t0 = Tn
