@@ -108,16 +108,24 @@ def test_safety_pressure_limit_stops_pump_and_keeps_data(make_trial, tmp_path):
     assert syr[-1] < 16.0 and np.ptp(syr[-20:]) < 0.2
 
 
-def test_pump_track_interpolates_between_polls():
+def test_pump_track_pins_the_start_time_from_jittery_polls():
+    # a plunger started at t0 = 1.0 s moving at q; each answer comes with a random round
+    # trip, yet the intersection of the answers' constraints recovers t0 closely
+    rng = np.random.default_rng(0)
+    q, t0 = 70e-6 / 60, 1.0
     tr = PumpTrack(0.0, 0.0)
-    q = 70e-6 / 60
-    tr.add(0.0, 0.0, True, q)
-    tr.add(1.0, q, True, q)
-    tr.add(2.0, 1.5 * q, False, q)  # stopped at 1.5 s (target) before the poll at 2 s
-    assert tr.volume_at(0.5) == pytest.approx(0.5 * q)
-    assert tr.volume_at(1.9) == pytest.approx(1.5 * q)
-    assert tr.stop_time() == pytest.approx(1.5)
-    assert tr.volume_at(5.0) == pytest.approx(1.5 * q)
+    tr.start_run(0.95, 1.08, 0.0, q)            # 'wrun' sent at 0.95, answered at 1.08
+    for k in range(1, 40):
+        tau = t0 + 0.1 * k                        # when the pump read its counter
+        ta, tb = tau - rng.uniform(0, 0.05), tau + rng.uniform(0, 0.05)
+        tr.poll(ta, tb, q * (tau - t0), True)
+    assert abs(tr.volume_at(3.0) - 2.0 * q) < 0.005 * q   # < 5 ms of start-time error
+    assert tr.volume_at(0.5) == 0.0
+    # stopped at its target (3 s of running) before the next poll
+    tr.poll(5.02, 5.03, 3.0 * q, False)
+    assert tr.stop_time() == pytest.approx(4.0, abs=0.005)
+    assert tr.volume_at(4.5) == pytest.approx(3.0 * q)
+    assert tr.t_known == 5.02
 
 
 def test_run_trial_api_with_cameras(make_trial, tmp_path):

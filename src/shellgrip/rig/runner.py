@@ -73,50 +73,74 @@ class TrialResult:
 
 
 class PumpTrack:
-    """Net withdrawn syringe volume (m^3) over time from pump polls.
+    """Net withdrawn syringe volume (m^3) over time, from the pump's answers.
 
-    Each point is (t, net volume, running, signed rate); between a running point and the
-    next point the plunger moves at the rate until the next point's volume is reached.
+    The plunger moves at a constant rate from the moment it starts until it stops, so a
+    run is v(t) = v0 + rate (t - t0) clipped at its final volume.  The start time t0 is
+    pinned down by every answer: the ``run`` command was answered in [t_a, t_b], so t0 lies
+    there; a ``status`` answered in [t_a, t_b] reading volume v means t0 lies in
+    [t_a - (v - v0)/rate, t_b - (v - v0)/rate].  The estimate is the middle of the
+    intersection of these intervals, which gets tighter with every poll however much the
+    individual round trips jitter (USB latency on the rig, thread scheduling in the
+    simulation).  Volumes are known up to the start of the latest answer (:attr:`t_known`).
     """
 
     def __init__(self, v0: float = 0.0, t0: float = 0.0):
-        self.t = [t0]
-        self.v = [v0]
-        self.running = [False]
-        self.rate = [0.0]
-
-    def add(self, t: float, v: float, running: bool, rate: float) -> None:
-        if t <= self.t[-1]:
-            t = self.t[-1] + 1e-9
-        self.t.append(t)
-        self.v.append(v)
-        self.running.append(running)
-        self.rate.append(rate)
+        self.v_initial = v0
+        self.runs: list[dict] = []
+        self.t_known = t0
 
     @property
-    def t_known(self) -> float:
-        return self.t[-1]
+    def running(self) -> bool:
+        return bool(self.runs) and self.runs[-1]["v_end"] is None
+
+    def start_run(self, t_a: float, t_b: float, v0: float, rate: float) -> None:
+        """The pump was told to run at ``rate`` (m^3/s, signed) and answered in [t_a, t_b]."""
+        self.runs.append({"lo": t_a, "hi": t_b, "v0": v0, "rate": rate, "v_end": None})
+        self.t_known = max(self.t_known, t_a)
+
+    def _t0(self, r: dict) -> float:
+        return 0.5 * (r["lo"] + r["hi"])
+
+    def poll(self, t_a: float, t_b: float, v: float, running: bool,
+             rate: float | None = None) -> None:
+        """A ``status`` answered in [t_a, t_b]: net volume ``v``, still ``running``;
+        ``rate`` (signed m^3/s), if given, is the pump's own report of its rate."""
+        if self.running:
+            r = self.runs[-1]
+            if rate:
+                r["rate"] = rate
+            if running:
+                d = (v - r["v0"]) / r["rate"]
+                lo, hi = max(r["lo"], t_a - d), min(r["hi"], t_b - d)
+                if lo > hi:  # inconsistent (a rate slightly off): trust the latest answer
+                    lo, hi = t_a - d, t_b - d
+                r["lo"], r["hi"] = lo, hi
+            else:
+                r["v_end"] = v
+        self.t_known = max(self.t_known, t_a)
+
+    def hold(self, t_a: float) -> None:
+        """An answer while the pump is idle: nothing moved up to ``t_a``."""
+        self.t_known = max(self.t_known, t_a)
 
     def volume_at(self, t: float) -> float:
-        i = bisect.bisect_right(self.t, t) - 1
-        if i < 0:
-            return self.v[0]
-        va = self.v[i]
-        if not self.running[i]:
-            return va
-        v = va + self.rate[i] * (t - self.t[i])
-        if i + 1 < len(self.t):
-            vb = self.v[i + 1]
-            v = min(v, vb) if self.rate[i] > 0 else max(v, vb)
+        v = self.v_initial
+        for r in self.runs:
+            t0 = self._t0(r)
+            if t < t0:
+                return r["v0"]  # before this run: where the previous one ended
+            v = r["v0"] + r["rate"] * (t - t0)
+            if r["v_end"] is not None:
+                v = min(v, r["v_end"]) if r["rate"] > 0 else max(v, r["v_end"])
         return v
 
     def stop_time(self) -> float:
-        """Estimated time the plunger stopped: between the last two points, where the
-        running point's rate reaches the final volume."""
-        if len(self.t) < 2 or not self.running[-2] or self.rate[-2] == 0:
-            return self.t[-1]
-        dt = (self.v[-1] - self.v[-2]) / self.rate[-2]
-        return min(max(self.t[-2] + dt, self.t[-2]), self.t[-1])
+        """When the last run's plunger stopped (s): t0 + (v_end - v0) / rate."""
+        r = self.runs[-1]
+        if r["v_end"] is None:
+            return self.t_known
+        return self._t0(r) + (r["v_end"] - r["v0"]) / r["rate"]
 
 
 class _Phases:
@@ -308,7 +332,9 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                           f"firmware (stats {sensor.stats.to_dict()})")
         zero = float(np.mean(counts_to_pressure(zero_counts, cal)))
         sensor.calibration = cal = replace(cal, offset_Pa=zero)
-        dev_offset = float(np.min(offsets))
+        # device clock -> trial clock: on hardware the smallest observed delay (the
+        # latency floor); in simulation the board's micros() *is* the simulation clock
+        dev_offset = sim.device_clock_offset if sim is not None else float(np.min(offsets))
         log(f"[rig] autozero offset {zero:.1f} Pa from {len(zero_counts)} samples")
 
         detection = OnlineDetection(None if reference else cfg.reference_trial, log)
@@ -376,10 +402,11 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
             pump.set_target_volume(st.volume)
             ta = clock.now()
             pump.withdraw() if sign > 0 else pump.infuse()
-            t_cmd = 0.5 * (ta + clock.now())  # the plunger starts when the pump reads the line
+            tb = clock.now()
+            t_cmd = 0.5 * (ta + tb)  # the plunger starts when the pump reads the line
             pump_running = True
             phases.open(st.action, t_cmd)
-            track.add(t_cmd, net_base, True, sign * st.rate)
+            track.start_run(ta, tb, net_base, sign * st.rate)
             log(f"[rig] t={t_cmd - t_start:7.2f} s  step {idx + 1}: {st.action} "
                 f"{st.volume / ML:g} mL at {st.rate / ML * 60:g} mL/min")
 
@@ -449,13 +476,14 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                     tp = 0.5 * (ta + tb)
                     st = cfg.steps[k]
                     if st.action == "idle":
-                        track.add(tp, net_base, False, 0.0)
+                        track.hold(ta)
                         if tp >= step_begin + st.duration:
                             phases.close(step_begin + st.duration)
                             k += 1
                     else:
                         net = net_base + sign * stp.volume
-                        track.add(tp, net, stp.running, sign * st.rate)
+                        track.poll(ta, tb, net, stp.running,
+                                   sign * stp.rate if stp.rate > 0 else None)
                         if not stp.running and stp.volume < 0.99 * st.volume:
                             aborted = (f"pump stopped after {stp.volume / ML:.3g} mL of "
                                        f"{st.volume / ML:g} mL ({stp.state}, flags "
@@ -499,12 +527,11 @@ def run_trial(cfg: TrialConfig, simulate: bool = False, reference: bool = False,
                 try:  # where the plunger really stopped: the volumes up to now are known
                     ta = clock.now()
                     stp = pump.status(raise_on_stall=False)
-                    tp = 0.5 * (ta + clock.now())
-                    cur = cfg.steps[min(k, len(cfg.steps) - 1)]
-                    if cur.action != "idle" and pump_running:
-                        track.add(tp, net_base + sign * stp.volume, False, 0.0)
+                    tb = clock.now()
+                    if track.running:
+                        track.poll(ta, tb, net_base + sign * stp.volume, False)
                     else:
-                        track.add(tp, track.volume_at(tp), False, 0.0)
+                        track.hold(ta)
                 except PumpError:
                     pump_failed = True
             if phases.end and phases.end[-1] is None:

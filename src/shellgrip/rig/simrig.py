@@ -94,6 +94,9 @@ class SimulatedRig:
                                              port=sensor_port)
         self._cfg = cfg
         self.config = cfg
+        #: trial clock minus the simulated board's micros() clock (s): the simulator
+        #: stamps samples with the simulation clock itself
+        self.device_clock_offset = 0.0
         self._stop = threading.Event()
         self._trial_started = threading.Event()
         self.t_trial = 0.0
