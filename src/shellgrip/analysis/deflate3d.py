@@ -39,11 +39,12 @@ from pathlib import Path
 import numpy as np
 
 from shellgrip.analysis import regimes
+from shellgrip.shell.contact import film_shell_gap
 from shellgrip.shell.gripper import GripperMesh, GripperModel, gripper_model
 
 METHODS = ("dynamic", "static", "arclength")  # "arclength" is a name for "static"
 CSV_FIELDS = ("increment", "time_s", "dVbar", "P_Pa", "P_norm", "kinetic_J", "strain_J",
-              "iterations", "dt_s")
+              "iterations", "dt_s", "contact_gap_m")
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,17 @@ class Deflation3D:
     V0: float = math.nan
     final_u: np.ndarray | None = None
     model: object = None
+    stability_lost_dVbar: float = math.nan
+    contact_gap: np.ndarray | None = None
+
+    @property
+    def contact_dVbar(self) -> float:
+        """First dVbar where the film touches the shell (gap <= 0), NaN if never.  Contact
+        is detected, not enforced: past it the film may pass through the shell."""
+        if self.contact_gap is None:
+            return math.nan
+        hit = np.flatnonzero(self.contact_gap <= 0)
+        return float(self.dVbar[hit[0]]) if hit.size else math.nan
 
     def final_points(self) -> np.ndarray:
         """(n, 3) deformed vertex positions at the last increment (m)."""
@@ -167,6 +179,8 @@ class Deflation3D:
             "onset_dVbar": self.onset.dVbar, "onset_P_Pa": self.onset.P,
             "onset_method": self.onset.method,
             "onset_nonaxisym_dVbar": self.onset_nonaxisym_dVbar,
+            "stability_lost_dVbar": self.stability_lost_dVbar,
+            "contact_dVbar": self.contact_dVbar,
             "P_max_Pa": float(np.max(self.P)) if self.P.size else math.nan,
             "dVbar_end": float(self.dVbar[-1]) if self.dVbar.size else math.nan,
             "completed": self.stopped is None, "stopped": self.stopped,
@@ -300,7 +314,8 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     timer = _Timer()
     writer = _Writer(out, model, options.snapshot_dv)
     eq_ref = model.perfect_points[model.equator]
-    rec = {"t": [], "dv": [], "P": [], "ke": [], "se": [], "it": [], "verr": [], "eq": []}
+    rec = {"t": [], "dv": [], "P": [], "ke": [], "se": [], "it": [], "verr": [], "eq": [],
+           "gap": []}
     E = design.shell.E
     p_scale = E * design.hbar ** 3
 
@@ -317,9 +332,12 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         rec["se"].append(se)
         rec["it"].append(it)
         rec["verr"].append(abs(V - target) / model.V0)
-        rec["eq"].append(model.points(u)[model.equator])
+        x = model.points(u)
+        rec["eq"].append(x[model.equator])
+        rec["gap"].append(float(film_shell_gap(x, model.mesh.triangles, model.part,
+                                               design.h, design.t).min()))
         writer.row([k, float(t), float(dv), float(P), float(P / p_scale), float(kin),
-                    float(se), it, float(dt)])
+                    float(se), it, float(dt), rec["gap"][-1]])
         writer.maybe_snapshot(k, t, dv, u, P)
         if k % 10 == 0:
             writer.equator(eq_ref, rec["eq"], rec["dv"])
@@ -329,13 +347,14 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
                      f"P = {P:9.2f} Pa  Newton {it}")
 
     stopped = None
+    diagnostics: dict = {}
     t_path = time.perf_counter()
     u_end = None
     try:
         if options.method == "dynamic":
             u_end = _run_dynamic(model, options, timer, log_state)
         else:
-            u_end = _run_static(model, options, timer, log_state, p_scale)
+            u_end = _run_static(model, options, timer, log_state, p_scale, diagnostics)
     except _PathStopped as exc:
         stopped = str(exc)
         u_end = exc.u
@@ -359,7 +378,9 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
             **options.mesh.to_dict(), "n_points": model.mesh.n_points,
             "n_triangles": model.mesh.n_triangles, "n_free_dofs": model.n_free},
         imperfection=seed.to_dict(), timings=timings, elapsed_s=elapsed, files=files,
-        stopped=stopped, V0=model.V0, final_u=u_end, model=model, **metrics)
+        stopped=stopped, V0=model.V0, final_u=u_end, model=model,
+        stability_lost_dVbar=diagnostics.get("stability_lost_dVbar", math.nan),
+        contact_gap=arr["gap"], **metrics)
     if out is not None:
         if u_end is not None and rec["t"]:
             writer.maybe_snapshot(len(rec["t"]) - 1, rec["t"][-1], rec["dv"][-1], u_end, 0.0,
@@ -461,8 +482,30 @@ def _bordered_lu(Kt, dg):
     return spla.splu(A, permc_spec="MMD_AT_PLUS_A")
 
 
+def _perm_parity(p: np.ndarray) -> int:
+    seen = np.zeros(p.size, bool)
+    parity = 1
+    for i in range(p.size):
+        if not seen[i]:
+            j, length = i, 0
+            while not seen[j]:
+                seen[j] = True
+                j = p[j]
+                length += 1
+            if length % 2 == 0:
+                parity = -parity
+    return parity
+
+
+def _det_sign(lu) -> int:
+    """Sign of the determinant of a SuperLU-factorised matrix (L has a unit diagonal)."""
+    d = lu.U.diagonal()
+    s = -1 if np.count_nonzero(d < 0) % 2 else 1
+    return s * _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)
+
+
 def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None = None,
-                log_state=None):
+                log_state=None, diagnostics: dict | None = None):
     """Arc-length continuation of the static equilibrium under prescribed volume.
 
     Unknowns (u, lam, tau): f_int(u) - lam dg(u) = 0, g(u) = (V(u) - V0) / V0 = tau, and the
@@ -472,6 +515,12 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
     predictor follows the tangent with the orientation of the previous step, so the path
     turns around volume limit points (snap-back) instead of jumping.  The last step lands
     on tau = -o.to by plain volume control.  Returns the final free DOF vector.
+
+    Stability along the path: the sign of det of the volume-bordered tangent is positive
+    while the tangent is positive definite on the constant-volume subspace; its first
+    change (an eigenvalue through zero: a bifurcation or a limit point) is stored as
+    ``diagnostics["stability_lost_dVbar"]``.  The path does not switch branches there: a
+    seeded imperfection decides whether it leaves the fundamental branch.
     """
     timer = timer or _Timer()
     V0 = model.V0
@@ -494,6 +543,11 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
         e = np.zeros(n + 1)
         e[-1] = 1.0
         z = lu.solve(e)
+        sign = _det_sign(lu)
+        if diagnostics is not None:
+            diagnostics.setdefault("det_sign0", sign)
+            if sign != diagnostics["det_sign0"] and "stability_lost_dVbar" not in diagnostics:
+                diagnostics["stability_lost_dVbar"] = float(tau)
         return z[:n], z[n]
 
     u = np.zeros(n)
@@ -572,8 +626,8 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
             ds = min(o.ds_max * math.sqrt(2.0), 1.5 * ds)
 
 
-def _run_static(model, o, timer, log_state, p_scale):
-    return static_path(model, o, timer, log_state)
+def _run_static(model, o, timer, log_state, p_scale, diagnostics=None):
+    return static_path(model, o, timer, log_state, diagnostics)
 
 
 def plot_pv(res: Deflation3D, path) -> None:
@@ -655,3 +709,103 @@ def demo_step(out: Path) -> dict:
             "increments": s["increments"], "completed": s["completed"],
             "files": [s["files"].get("pv_png"), str(png), s["files"].get("pvd"),
                       s["curve_csv"]]}
+
+
+def _mesh_option(mesh) -> GripperMesh:
+    if mesh is None:
+        return GripperMesh()
+    if isinstance(mesh, GripperMesh):
+        return mesh
+    if isinstance(mesh, (tuple, list)) and len(mesh) == 3:
+        return GripperMesh(*(int(v) for v in mesh))
+    return GripperMesh.from_level(int(mesh))
+
+
+def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
+                  method: str = "dynamic", imperfection: float = 0.01, **options):
+    """The ``solver="shell"`` branch of :func:`shellgrip.analysis.deflate.deflate`.
+
+    Runs :func:`deflate3d` and returns a
+    :class:`~shellgrip.analysis.deflate.DeflationResult`: ``equator_dr_m`` is the mean
+    radial displacement of the equator nodes, ``first_bifurcation`` the first increment
+    with M_CF > 0.01 (the 3D departure from axisymmetry; ``n`` = 2 by construction of
+    the metric), ``first_limit_point`` the first local maximum of P.  ``mesh`` is the
+    equator node count N (:meth:`GripperMesh.from_level`), a (n_circ, n_merid, n_film)
+    triple or a GripperMesh.  For the full 3D result (regime metrics, equator history)
+    call :func:`deflate3d` directly.
+    """
+    from shellgrip.analysis.deflate import DeflationResult
+
+    opt = Deflate3DOptions(to=to, method=method, mesh=_mesh_option(mesh),
+                           imperfection=imperfection, **options)
+    res = deflate3d(design, opt, out=out, progress=log if log is not None else False)
+    E = design.shell.E
+    ps = E * design.hbar ** 3
+    ref = res.equator_reference
+    c = ref.mean(axis=0)
+    er = (ref - c)[:, :2] / np.linalg.norm((ref - c)[:, :2], axis=1, keepdims=True)
+    dr = np.array([np.mean(np.einsum("ij,ij->i", (e - ref)[:, :2], er)) for e in res.equator])
+    bif = None
+    if math.isfinite(res.onset_nonaxisym_dVbar):
+        k = int(np.argmin(np.abs(res.dVbar - res.onset_nonaxisym_dVbar)))
+        bif = {"dVbar": float(res.dVbar[k]), "P_Pa": float(res.P[k]),
+               "P_norm": float(res.P[k] / ps), "n": 2}
+    lp = None
+    peaks = np.flatnonzero((res.P[1:-1] > res.P[:-2]) & (res.P[1:-1] >= res.P[2:])) + 1
+    if peaks.size:
+        k = int(peaks[0])
+        lp = {"dVbar": float(res.dVbar[k]), "P_Pa": float(res.P[k]), "P_norm": float(res.P[k] / ps)}
+    return DeflationResult(
+        solver="shell", hbar=design.hbar, tbar=design.tbar, E_Pa=E, V0_m3=res.V0,
+        dVbar=res.dVbar, P_Pa=res.P, P_norm=res.P / ps, equator_dr_m=dr,
+        first_bifurcation=bif, first_limit_point=lp, contact_start=None,
+        completed=res.stopped is None,
+        message=res.stopped or "reached the end of the stroke", mesh=res.mesh,
+        csv_path=res.files.get("curve_csv"), timings_s={**res.timings, "total": res.elapsed_s})
+
+
+def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log) -> dict:
+    """What ``shellgrip deflate --solver shell`` runs: :func:`deflate3d`, its summary dict
+    (the JSON fields of issue 5).
+
+    ``imperfection``: a fraction of h for each dome mode ("0.01"), "none", or the path of a
+    mode file (.npz, :func:`shellgrip.shell.imperfections.file_imperfection`, scaled to
+    0.01 h when it holds a ``mode``).  ``mesh``: the equator node count N or None."""
+    text = str(imperfection).strip()
+    amp, path = 0.01, None
+    if text.lower() == "none":
+        amp = 0.0
+    else:
+        try:
+            amp = float(text)
+        except ValueError:
+            if not Path(text).is_file():
+                raise ValueError(f"--imperfection must be a fraction of h (e.g. 0.01), 'none' "
+                                 f"or an existing .npz mode file, got {text!r}") from None
+            path = text
+    if mesh is not None:
+        try:
+            mesh = int(mesh)
+        except ValueError:
+            raise ValueError(f"--mesh for the shell solver is the number of equator nodes "
+                             f"(a multiple of 4, e.g. 32), got {mesh!r}") from None
+    opt = Deflate3DOptions(to=to, method=method, mesh=_mesh_option(mesh),
+                           imperfection=amp, imperfection_file=path)
+    res = deflate3d(design, opt, out=out, progress=log if log is not None else False)
+    return res.summary()
+
+
+def report_cli(summary: dict, echo) -> None:
+    """Human-readable lines of a 3D deflation summary."""
+    echo(f"3D deflation ({summary['method']}): hbar = {summary['hbar']:.4g}, "
+         f"tbar = {summary['tbar']:.4g}, mesh {summary['mesh']}, "
+         f"{summary['increments']} increments in {summary['elapsed_s']:.1f} s")
+    if not summary["completed"]:
+        echo(f"STOPPED at dVbar = {summary['dVbar_end']:.4f}: {summary['stopped']} "
+             "(results so far are kept)")
+    echo(f"regime {summary['regime']} ({summary['regime_name']}): M_DC = {summary['M_DC']:.4g}, "
+         f"M_CF = {summary['M_CF']:.4g}")
+    echo(f"onset ({summary['onset_method']}): dVbar = {summary['onset_dVbar']}, "
+         f"P = {summary['onset_P_Pa']} Pa")
+    if summary.get("curve_csv"):
+        echo(f"curve: {summary['curve_csv']}")

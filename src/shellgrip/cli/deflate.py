@@ -21,7 +21,11 @@ def register(app: typer.Typer) -> None:
         harmonics: str = typer.Option("1:12", help="wave numbers checked for bifurcation."),
         no_bifurcation: bool = typer.Option(False, help="skip the harmonic checks."),
         stop_at_bifurcation: bool = typer.Option(False, help="stop at the first bifurcation."),
-        mesh: str = typer.Option(None, help="SHELL,FILM meridian elements (axisym)."),
+        mesh: str = typer.Option(None, help="SHELL,FILM meridian elements (axisym); "
+                                 "equator nodes N, a multiple of 4 (shell)."),
+        method: str = typer.Option("dynamic", help="shell: dynamic (HHT) or arclength."),
+        imperfection: str = typer.Option("0.01", help="shell: dome-mode amplitude / h, "
+                                         "'none', or a mode file (.npz)."),
         step: float = typer.Option(0.01, help="first volume step in dVbar."),
         out: str = typer.Option(None, help="folder for pv_curve.csv, state.npz, deflate.json."),
         resume: bool = typer.Option(False, help="continue an interrupted run in --out."),
@@ -40,6 +44,19 @@ def register(app: typer.Typer) -> None:
         from shellgrip.design import GripperDesign
 
         design = GripperDesign.from_normalized(hbar, tbar, R=quantity(R, "length", "mm", "--R"))
+        if solver == "shell":  # the 3D path and its own JSON (shellgrip.analysis.deflate3d)
+            from shellgrip.analysis.deflate3d import report_cli, run_cli
+
+            log = None if quiet else (lambda s: echo(s, quiet=json_out))
+            summary = run_cli(design, to=to, method=method, imperfection=imperfection,
+                              mesh=mesh, out=out, log=log)
+            if json_out:
+                emit_json(summary)
+            else:
+                report_cli(summary, echo)
+            if not summary["completed"]:
+                raise typer.Exit(1)
+            return
         m = None
         if mesh:
             try:

@@ -1,0 +1,155 @@
+"""Benchmarks of the 3D gripper deflation (issue 5).  Prints tables; quoted in
+docs/deflation.md.  Heavy: run by hand, e.g.
+
+    python benchmarks/bench_deflate3d.py timing --levels 16 24 32
+    python benchmarks/bench_deflate3d.py mesh --levels 16 24 32
+    python benchmarks/bench_deflate3d.py imperfection --level 24
+    python benchmarks/bench_deflate3d.py map --level 16
+    python benchmarks/bench_deflate3d.py axisym --levels 16 24 32
+
+``--level N`` is the equator node count (GripperMesh.from_level).  Each run writes its
+outputs under benchmarks/out/deflate3d/<case>/ so the curves can be inspected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+OUT = Path(__file__).resolve().parent / "out" / "deflate3d"
+
+
+def _run(hbar=0.052, tbar=0.048, level=16, amp=0.01, method="dynamic", to=0.84, tag=None):
+    from shellgrip.analysis.deflate3d import Deflate3DOptions, deflate3d
+    from shellgrip.design import GripperDesign
+    from shellgrip.shell.gripper import GripperMesh
+
+    d = GripperDesign.from_normalized(hbar, tbar)
+    opt = Deflate3DOptions(to=to, method=method, mesh=GripperMesh.from_level(level),
+                           imperfection=amp)
+    tag = tag or f"h{hbar:.3f}_t{tbar:.3f}_N{level}_a{amp:g}_{method}"
+    return deflate3d(d, opt, out=OUT / tag, progress=False)
+
+
+def _row(res) -> dict:
+    s = res.summary()
+    return {"hbar": s["hbar"], "tbar": s["tbar"], "free_dofs": s["mesh"]["n_free_dofs"],
+            "n_circ": s["mesh"]["n_circ"], "regime": s["regime"], "M_DC": s["M_DC"],
+            "M_CF": s["M_CF"], "onset_dVbar": s["onset_dVbar"], "onset_P_Pa": s["onset_P_Pa"],
+            "onset_method": s["onset_method"], "nonaxisym_dVbar": s["onset_nonaxisym_dVbar"],
+            "increments": s["increments"], "completed": s["completed"],
+            "KE/SE_max": s["kinetic_to_strain_max"], "elapsed_s": s["elapsed_s"],
+            **{k: v for k, v in s["timings_s"].items()}}
+
+
+def _print(rows, keys):
+    print(" | ".join(keys))
+    for r in rows:
+        out = []
+        for k in keys:
+            v = r.get(k)
+            out.append(f"{v:.4g}" if isinstance(v, float) else str(v))
+        print(" | ".join(out))
+
+
+def timing(levels):
+    rows = [_row(_run(level=n)) for n in levels]
+    _print(rows, ["n_circ", "free_dofs", "increments", "elapsed_s", "assembly_s", "volume_s",
+                  "linear_solve_and_other_s", "imperfection_setup_s", "output_s"])
+    if len(rows) >= 2:
+        x = np.log([r["free_dofs"] for r in rows])
+        y = np.log([r["elapsed_s"] for r in rows])
+        print(f"time ~ DOFs^{np.polyfit(x, y, 1)[0]:.2f}")
+    return rows
+
+
+def mesh(levels):
+    rows = [_row(_run(level=n)) for n in levels]
+    _print(rows, ["n_circ", "free_dofs", "regime", "onset_dVbar", "onset_P_Pa", "M_CF",
+                  "M_DC", "nonaxisym_dVbar", "elapsed_s"])
+    if len(rows) >= 2:
+        a, b = rows[-2], rows[-1]
+        for k in ("onset_dVbar", "M_CF"):
+            if all(math.isfinite(r[k]) for r in (a, b)) and b[k] != 0:
+                print(f"{k}: change between the two finest meshes "
+                      f"{abs(a[k] - b[k]) / abs(b[k]) * 100:.2f} %")
+    return rows
+
+
+def imperfection(level):
+    rows = [_row(_run(level=level, amp=a)) | {"amp_h": a} for a in (0.001, 0.01, 0.05)]
+    _print(rows, ["amp_h", "regime", "onset_dVbar", "onset_P_Pa", "onset_method", "M_DC",
+                  "M_CF", "elapsed_s"])
+    return rows
+
+
+#: designs across the (hbar, tbar) square: thin shell / thick film, comparable,
+#: thick shell / thin film, and between
+MAP_DESIGNS = [(0.02, 0.09), (0.1, 0.01), (0.03, 0.08), (0.08, 0.02), (0.04, 0.06),
+               (0.06, 0.03), (0.09, 0.06), (0.052, 0.048)]
+
+
+def design_map(level, method="dynamic"):
+    rows = []
+    for h, t in MAP_DESIGNS:
+        rows.append(_row(_run(h, t, level=level, method=method)))
+        r = rows[-1]
+        print(f"  done hbar={h} tbar={t}: regime {r['regime']} M_DC={r['M_DC']:.3g} "
+              f"M_CF={r['M_CF']:.3g} onset {r['onset_dVbar']:.3g} completed {r['completed']}",
+              flush=True)
+    _print(rows, ["hbar", "tbar", "regime", "onset_dVbar", "onset_P_Pa", "onset_method",
+                  "M_DC", "M_CF", "completed", "elapsed_s"])
+    return rows
+
+
+def axisym(levels, to=0.2):
+    """Pre-buckling P-V of the 3D model (no imperfection, arc-length statics) against the
+    axisymmetric solver (shellgrip.axisym.deflation), same design, same dVbar = dV/V0 (each
+    model's own V0)."""
+    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
+    from shellgrip.design import GripperDesign
+
+    t0 = time.perf_counter()
+    ax = gripper_deflation(GripperDesign(), DeflationOptions(to=to + 0.01))
+    t_ax = time.perf_counter() - t0
+    v_ax, p_ax = -np.asarray(ax["dVbar"]), np.asarray(ax["P_Pa"])
+    print(f"axisym: {ax['mesh']}, {t_ax:.1f} s, first bifurcation {ax['first_bifurcation']}")
+    rows = []
+    for n in levels:
+        res = _run(level=n, amp=0.0, to=to, method="static", tag=f"axisym_cmp_N{n}")
+        for dv in np.arange(0.025, to + 1e-9, 0.025):
+            p3 = float(np.interp(dv, -res.dVbar, res.P))
+            pa = float(np.interp(dv, v_ax, p_ax))
+            rows.append({"n_circ": n, "free_dofs": res.mesh["n_free_dofs"], "dVbar": -dv,
+                         "P_3d": p3, "P_axisym": pa, "rel_diff": p3 / pa - 1})
+        print(f"N = {n}: 3D departure from axisymmetry (M_CF > 0.01) at dVbar = "
+              f"{res.onset_nonaxisym_dVbar}, {res.elapsed_s:.1f} s")
+    _print(rows, ["n_circ", "free_dofs", "dVbar", "P_3d", "P_axisym", "rel_diff"])
+    return rows
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("what", choices=["timing", "mesh", "imperfection", "map", "axisym"])
+    p.add_argument("--levels", type=int, nargs="*", default=[16, 24, 32])
+    p.add_argument("--level", type=int, default=16)
+    p.add_argument("--method", default="dynamic", choices=["dynamic", "static"])
+    p.add_argument("--to", type=float, default=0.2)
+    a = p.parse_args()
+    t0 = time.perf_counter()
+    rows = {"timing": lambda: timing(a.levels), "mesh": lambda: mesh(a.levels),
+            "imperfection": lambda: imperfection(a.level),
+            "map": lambda: design_map(a.level, a.method),
+            "axisym": lambda: axisym(a.levels, a.to)}[a.what]()
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / f"bench_{a.what}.json").write_text(json.dumps(rows, indent=2, default=str))
+    print(f"total {time.perf_counter() - t0:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
