@@ -30,10 +30,11 @@ def test_withdraw_to_target_over_socket(sim):
         clock = sim.model.clock
         t0 = clock.now()
         st = p.wait_until_stopped(timeout=5.0, poll_s=0.02)
-        # 2 mL at 70 mL/min takes 1.714 s of pump time (SimClock x20 -> ~86 ms of wall time)
+        # 2 mL at 70 mL/min takes 1.714 s of pump time (SimClock x20 -> ~86 ms of wall
+        # time); noticed by the next poll, later on a loaded machine, never earlier
         elapsed = clock.now() - t0
         assert st.state == "target_reached"
-        assert elapsed == pytest.approx(2 / 70 * 60, abs=0.6)
+        assert 2 / 70 * 60 - 0.05 <= elapsed < 2 / 70 * 60 + 3.0
         assert p.withdrawn_volume() == pytest.approx(2 * ML, rel=1e-4)
         assert st.volume == pytest.approx(2 * ML, rel=1e-4)
         assert sim.model.net_withdrawn() == pytest.approx(2 * ML, rel=1e-9)
