@@ -42,6 +42,13 @@ def test_pump_withdraw_wait_status_stop(pump_sim):
     assert d["state"] == "idle" and pump_sim.model.state == "idle"
 
 
+def test_status_reports_a_stall(pump_sim):
+    pump_sim.model.state = "stalled"
+    d = _json(runner.invoke(app, ["rig", "pump", "--port", pump_sim.url, "--address", "2",
+                                  "status", "--json"]))
+    assert d["state"] == "stalled" and d["stalled"]
+
+
 def test_pump_errors_are_one_line(pump_sim):
     res = runner.invoke(app, ["rig", "pump", "--port", pump_sim.url, "--address", "5",
                               "--timeout", "0.2", "status"])

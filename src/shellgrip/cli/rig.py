@@ -36,10 +36,15 @@ def _pump_from_ctx(ctx: typer.Context):
 
 
 def _status_dict(pump) -> dict:
-    st = pump.status(raise_on_stall=False)
-    d = st.to_dict()
-    d["withdrawn_mL"] = pump.withdrawn_volume() / ML
-    d["infused_mL"] = pump.infused_volume() / ML
+    # a status query reports a stall instead of raising (the state field says it)
+    old, pump.raise_on_stall = pump.raise_on_stall, False
+    try:
+        st = pump.status()
+        d = st.to_dict()
+        d["withdrawn_mL"] = pump.withdrawn_volume() / ML
+        d["infused_mL"] = pump.infused_volume() / ML
+    finally:
+        pump.raise_on_stall = old
     d["delivered_mL"] = d["volume_mL"]
     return d
 
