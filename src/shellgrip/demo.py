@@ -150,6 +150,13 @@ def step_deflate3d(out: Path) -> dict:
     return demo_step(out)
 
 
+def step_axisym_dome(out: Path) -> dict:
+    """Free-dome curves from the axisymmetric solver (SPEC section 2, small grid)."""
+    from shellgrip.axisym.demo import demo_step
+
+    return demo_step(out)
+
+
 #: (name, function) in run order; later capabilities append their steps here
 STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("theory", step_theory),
@@ -159,6 +166,7 @@ STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("rig", step_rig),
     ("sensing", step_sensing),
     ("shell_mode", step_shell_mode),
+    ("axisym_dome", step_axisym_dome),
 ]
 
 

@@ -63,6 +63,10 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
                                 dense: bool | None = None):
     """Smallest k real lambda > 0 with (A + lambda B) v = 0, A symmetric positive definite.
 
+    mu = 1 / lambda are the largest-real-part eigenvalues of -A^-1 B: implicitly restarted
+    Arnoldi (ARPACK, ``scipy.sparse.linalg.eigs``) with one banded Cholesky factor of A,
+    falling back to dense QZ if it does not converge.
+
     Args:
         A: (N, N) SPD.  B: (N, N), symmetric or not.
         k: number of eigenvalues.
@@ -83,16 +87,14 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
     if dense is None:
         dense = N <= 40
     if not dense:
-        Bb = B
-
         def matvec(x):
-            return -sla.cho_solve_banded((cb, False), Bb @ x, check_finite=False)
+            return -sla.cho_solve_banded((cb, False), B @ x, check_finite=False)
 
         op = LinearOperator((N, N), matvec=matvec, dtype=float)
-        nev = min(max(k + 2, 4), N - 2)
+        nev = min(k + 2, N - 2)
         try:
-            mu, V = eigs(op, k=nev, which="LR", tol=1e-11, ncv=min(N - 1, max(2 * nev + 6, 20)),
-                         maxiter=20 * N)
+            mu, V = eigs(op, k=nev, which="LR", tol=1e-10,
+                         ncv=min(N - 1, max(2 * nev + 4, 12)), maxiter=20 * N)
         except ArpackNoConvergence:
             dense = True
     if dense:

@@ -577,9 +577,15 @@ def banded_upper(A: np.ndarray, u: int | None = None) -> np.ndarray:
     return ab
 
 
-def cholesky_banded(A: np.ndarray):
+def cholesky_banded(A: np.ndarray, u: int | None = None):
     """Banded Cholesky factor of a symmetric matrix (scipy.linalg.cholesky_banded, upper);
-    raises numpy.linalg.LinAlgError when A is not positive definite."""
+    raises numpy.linalg.LinAlgError when A is not positive definite.  ``u``: the known
+    half-bandwidth (default: found from A; the harmonic layouts have u <= 11)."""
     import scipy.linalg as sla
 
-    return sla.cholesky_banded(banded_upper(A), lower=False, check_finite=False)
+    if u is None:
+        # DOFs are numbered node by node, so a band of 2 * 6 covers any element
+        u = min(A.shape[0] - 1, 12)
+        if np.any(np.triu(A, u + 1)):
+            u = bandwidth(A)
+    return sla.cholesky_banded(banded_upper(A, u), lower=False, check_finite=False)
