@@ -167,6 +167,7 @@ STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("sensing", step_sensing),
     ("shell_mode", step_shell_mode),
     ("axisym_dome", step_axisym_dome),
+    ("deflate3d", step_deflate3d),
 ]
 
 
