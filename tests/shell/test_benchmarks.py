@@ -44,3 +44,10 @@ def test_free_hemisphere_n2_against_sanders_koiter(load):
     dead) within 2 % on the coarse 32-node base ring."""
     r = b.free_dome_case(0.01, load, n_circ=32)
     assert r.passed, r.to_dict()
+
+
+def test_cantilever_end_shear_large_deflection():
+    """Sze et al. 2004 cantilever, P_max = 4: tip -u = 3.287, w = 6.698 (VERIFICATION.md
+    #8), within 1 % on 16x2 elements and 6 load steps (measured -0.12 % / +0.05 %)."""
+    for r in b.cantilever_case(16, 2, 6):
+        assert r.passed, r.to_dict()

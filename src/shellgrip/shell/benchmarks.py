@@ -185,19 +185,57 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (pinched_cylinder_case, dict(n=16, tolerance=0.12)),
             (free_dome_case, dict(hbar=0.01, load="follower", n_circ=32)),
             (free_dome_case, dict(hbar=0.01, load="dead", n_circ=32)),
+            (cantilever_case, dict(nx=16, ny=2, steps=6)),
         ]
     else:
         jobs = [
             (pinched_hemisphere_case, dict(n=32)),
             (scordelis_lo_case, dict(n=32)),
             (pinched_cylinder_case, dict(n=48)),
+            (cantilever_case, dict(nx=32, ny=4, steps=8)),
         ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=64))
              for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
     out = []
     for func, kw in jobs:
-        r = func(**kw)
-        if log is not None:
-            log(f"{r.benchmark}: {r.result:.6g} (ref {r.reference:.6g}, error "
-                f"{100 * r.error:+.2f} %, {r.seconds:.1f} s)")
-        out.append(r)
+        rows = func(**kw)
+        for r in rows if isinstance(rows, list) else [rows]:
+            if log is not None:
+                log(f"{r.benchmark}: {r.result:.6g} (ref {r.reference:.6g}, error "
+                    f"{100 * r.error:+.2f} %, {r.seconds:.1f} s)")
+            out.append(r)
     return out
+
+
+#: Sze, Liu & Lo 2004 (VERIFICATION.md #8): cantilever under end shear P_max = 4,
+#: tip -u = 3.287 and w = 6.698
+CANTILEVER_REF = {"-u": 3.287, "w": 6.698}
+
+
+def cantilever_case(nx: int = 32, ny: int = 4, steps: int = 8,
+                    tolerance: float = 0.01) -> list[BenchmarkResult]:
+    """Cantilever strip L = 10, b = 1, h = 0.1, E = 1.2e6, nu = 0, clamped at x = 0,
+    end shear P = 4 (z direction) spread over the tip edge; load control in ``steps``
+    equal steps.  Returns two rows (tip -u and tip w, averaged over the tip nodes)."""
+    from shellgrip.shell.static import solve_load_steps
+
+    t0 = time.perf_counter()
+    L, b, h, E, P = 10.0, 1.0, 0.1, 1.2e6, 4.0
+    mesh = plate_mesh(L, b, nx, ny, "alternating")
+    s = mesh.node_sets
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, 0.0), h, Supports(clamped=s["u0"]))
+    tip = s["u1"]
+    w = np.full(len(tip), 1.0)
+    w[0] = w[-1] = 0.5  # trapezoidal weights of a uniform line load on the tip edge
+    forces = np.zeros((len(tip), 3))
+    forces[:, 2] = P * w / w.sum()
+    f = point_loads(model, tip, forces)
+    path = solve_load_steps(model, f, np.linspace(1.0 / steps, 1.0, steps))
+    u = model.displacements(path[-1][1])[tip].mean(axis=0)
+    dt = time.perf_counter() - t0
+    mesh_txt = f"{nx}x{ny}, {steps} load steps"
+    return [
+        BenchmarkResult("#8 cantilever end shear, tip -u", CANTILEVER_REF["-u"], float(-u[0]),
+                        tolerance, mesh_txt, mesh.n_points, len(model.free), dt),
+        BenchmarkResult("#8 cantilever end shear, tip w", CANTILEVER_REF["w"], float(u[2]),
+                        tolerance, mesh_txt, mesh.n_points, len(model.free), dt),
+    ]
