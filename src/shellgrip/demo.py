@@ -157,6 +157,13 @@ def step_axisym_dome(out: Path) -> dict:
     return demo_step(out)
 
 
+def step_sweep(out: Path) -> dict:
+    """A small design-space sweep (axisymmetric screen) and its regime map (SPEC section 5)."""
+    from shellgrip.sweep.demo import demo_step
+
+    return demo_step(out)
+
+
 #: (name, function) in run order; later capabilities append their steps here
 STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("theory", step_theory),
@@ -168,6 +175,7 @@ STEPS: list[tuple[str, Callable[[Path], dict]]] = [
     ("shell_mode", step_shell_mode),
     ("axisym_dome", step_axisym_dome),
     ("deflate3d", step_deflate3d),
+    ("sweep", step_sweep),
 ]
 
 

@@ -5,9 +5,13 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-#: demo grid: a coarse 4 x 4 over the SPEC design square (log spacing); small enough for the
-#: demo's time budget on a 2-core laptop
-DEMO_SHAPE = (4, 4)
+#: demo grid: 2 x 2 designs spanning the design square (log spacing), on a coarse meridian
+#: mesh (10 shell elements) checking harmonics n = 2..8: small enough for the demo's time
+#: budget; `shellgrip sweep run` uses the solver's default mesh and n = 2..12
+DEMO_SHAPE = (2, 2)
+DEMO_HBAR = (0.02, 0.08)
+DEMO_TBAR = (0.01, 0.08)
+DEMO_SETTINGS = dict(solver="axisym", mesh=10, options={"harmonics": list(range(2, 9))})
 
 
 def demo_step(out: Path, shape=DEMO_SHAPE, workers: int = 2) -> dict:
@@ -24,7 +28,7 @@ def demo_step(out: Path, shape=DEMO_SHAPE, workers: int = 2) -> dict:
 
     out = Path(out)
     store = out / "sweep_demo.sqlite"
-    defn = grid_sweep((0.005, 0.1), (0.005, 0.1), shape, "log", SweepSettings(solver="axisym"))
+    defn = grid_sweep(DEMO_HBAR, DEMO_TBAR, shape, "log", SweepSettings(**DEMO_SETTINGS))
     t0 = time.perf_counter()
     rep = run_sweep(defn, store, workers=workers, progress=False)
     wall = time.perf_counter() - t0
@@ -37,5 +41,5 @@ def demo_step(out: Path, shape=DEMO_SHAPE, workers: int = 2) -> dict:
     m = plot_regime_map(store, png, log_axes=True)
     return {"designs": len(defn.cases), "computed": rep.computed, "failed": rep.failed,
             "wall_s": round(wall, 2), "workers": rep.workers,
-            "regime_counts": m["regime_counts"], "solver": "axisym (screen)",
+            "regime_counts": m["regime_counts"], "solver": "axisym screen, coarse mesh 10",
             "uncertain": m["uncertain"], "files": [str(png), str(store)]}
