@@ -368,7 +368,7 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     timings["path_s"] = t_path
     timings["linear_solve_and_other_s"] = t_path - sum(timer.t.values())
     arr = {k: np.array(v) for k, v in rec.items()}
-    metrics = _metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options)
+    metrics = _metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped is not None)
     elapsed = time.perf_counter() - t_start
     files = dict(writer.files)
     res = Deflation3D(
@@ -410,7 +410,22 @@ def _clean(o):
     return o
 
 
-def _metrics(dv, P, eq, eq_ref, options) -> dict:
+def unresolved_snap_drop(P) -> float:
+    """Relative pressure drop (P_max - P_min after it) / P_max over the readings after the
+    largest pressure (0 when P never exceeds 0)."""
+    p = np.asarray(P, float)
+    if p.size < 2 or p.max() <= 0:
+        return 0.0
+    k = int(np.argmax(p))
+    return float((p[k] - p[k:].min()) / p[k])
+
+
+def _metrics(dv, P, eq, eq_ref, options, stopped: bool = False) -> dict:
+    """Regime metrics of a run.  A run that stopped is classified only if it stopped in
+    a snap: a drop of P by more than the M_DC threshold after its maximum (at an almost
+    constant volume, so between two readings of the uniformly resampled curve had the run
+    continued) makes it destructive with onset method ``"snap_unresolved"``; otherwise
+    the regime is 0 (undetermined)."""
     nan = math.nan
     none = regimes.Onset(nan, nan, "none")
     if dv.size < 2 or abs(dv[-1]) < 2 * options.dv_step:
@@ -419,12 +434,24 @@ def _metrics(dv, P, eq, eq_ref, options) -> dict:
     m_dc, _ = regimes.drop_metric(dv, P, options.dv_step)
     cf = np.array([regimes.ovalisation(eq_ref, e).M_CF for e in eq])
     m_cf = float(cf[-1])
+    hit = np.flatnonzero(cf > 0.01)
+    nonaxi = float(dv[hit[0]]) if hit.size else nan
+    if stopped:
+        drop = unresolved_snap_drop(P)
+        if drop > options.dc_threshold:
+            k = int(np.argmax(P))
+            return {"regime": 1, "regime_name": "destructive (snap; the run stopped in it)",
+                    "M_DC": max(float(m_dc), drop), "M_CF": m_cf, "M_CF_max": float(cf.max()),
+                    "onset": regimes.Onset(float(dv[k]), float(P[k]), "snap_unresolved"),
+                    "onset_nonaxisym_dVbar": nonaxi}
+        return {"regime": 0, "regime_name": "undetermined (run stopped)", "M_DC": float(m_dc),
+                "M_CF": m_cf, "M_CF_max": float(cf.max()),
+                "onset": regimes.detect_onset(dv, P, options.dv_step, options.dc_threshold),
+                "onset_nonaxisym_dVbar": nonaxi}
     reg = regimes.classify(m_dc, m_cf, options.dc_threshold, options.cf_threshold)
     onset = regimes.detect_onset(dv, P, options.dv_step, options.dc_threshold)
-    hit = np.flatnonzero(cf > 0.01)
     return {"regime": int(reg), "regime_name": reg.label, "M_DC": float(m_dc), "M_CF": m_cf,
-            "M_CF_max": float(cf.max()), "onset": onset,
-            "onset_nonaxisym_dVbar": float(dv[hit[0]]) if hit.size else nan}
+            "M_CF_max": float(cf.max()), "onset": onset, "onset_nonaxisym_dVbar": nonaxi}
 
 
 class _PathStopped(RuntimeError):
@@ -605,6 +632,11 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
             l1 = l1 + z1[n]
             t1 = t1 + dt_corr
             du_step, dtau_step = u1 - u, t1 - tau
+        # a corrector may land on the arc-length sphere's other crossing, behind the last
+        # point (near a sharp fold): that would retrace the path, so it is a failure
+        if ok and not final and k > 0 and ((u1 - u) @ prev[0]) / L**2 + (t1 - tau) * prev[1] <= 0:
+            ok = False
+            history.append(math.nan)
         if not ok:
             if ds <= o.ds_min * (1 + 1e-9):
                 raise _PathStopped(
@@ -698,12 +730,17 @@ def demo_step(out: Path) -> dict:
     folder = Path(out) / "deflate3d"
     from shellgrip.design import GripperDesign
 
-    opt = Deflate3DOptions(mesh=DEMO_MESH)
+    # arc-length statics with long steps: the 20 s implicit-dynamics run needs >= 100
+    # increments, several minutes on this mesh on a shared 2-core machine
+    opt = Deflate3DOptions(mesh=DEMO_MESH, method="static", ds_initial=0.02, ds_max=0.04)
     res = deflate3d(GripperDesign(), opt, out=folder, progress=False)
     png = folder / "deformed_shape.png"
     plot_shape(res, png)
     s = res.summary()
-    return {"mesh": s["mesh"], "mesh_note": "coarse demo mesh, not converged",
+    return {"mesh": s["mesh"], "method": s["method"],
+            "mesh_note": "coarse demo mesh (16 equator nodes), not converged",
+            "contact_dVbar": s["contact_dVbar"],
+            "contact_note": "film-shell contact is detected, not enforced",
             "regime": s["regime"], "regime_name": s["regime_name"], "M_DC": s["M_DC"],
             "M_CF": s["M_CF"], "onset_dVbar": s["onset_dVbar"], "onset_P_Pa": s["onset_P_Pa"],
             "increments": s["increments"], "completed": s["completed"],
