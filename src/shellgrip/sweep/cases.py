@@ -8,7 +8,7 @@ design from its raw numbers, dispatches on ``settings.solver`` and never raises:
 Solvers:
 
 ``"axisym"`` -- the axisymmetric SCREEN (:func:`axisym_screen`, on the axisymmetric
-volume-controlled path of :mod:`shellgrip.axisym.deflation`).  The axisymmetric path
+volume-controlled path of :func:`shellgrip.analysis.deflate.deflate`).  The axisymmetric path
 cannot follow a shell after it leaves axisymmetry, so it cannot compute M_CF nor see the
 post-buckling drop of a non-axisymmetric snap.  The screen therefore classifies from what
 the axisymmetric analysis does show, and says how sure it is; it is not the 3D
@@ -86,21 +86,22 @@ SCREEN_HARMONICS = tuple(range(2, 13))
 def axisym_screen(design, settings: SweepSettings) -> dict:
     """Screen one design with the axisymmetric deflation (an approximation of the regime).
 
-    Runs :func:`shellgrip.axisym.deflation.gripper_deflation` (volume control, harmonic
-    stability checks at every converged point) up to the first non-axisymmetric
-    bifurcation or the end of the stroke, and applies
+    Runs :func:`shellgrip.analysis.deflate.deflate` with ``solver="axisym"`` (volume
+    control, harmonic stability checks at every converged point) up to the first
+    non-axisymmetric bifurcation or the end of the stroke, and applies
     :func:`shellgrip.sweep.screen.screen_regime`.  The stored curve ends at the bifurcation:
     beyond it the axisymmetric path is no longer the gripper's.  ``settings.mesh`` is the
-    number of shell meridian elements (film elements: the solver default);
-    ``settings.options`` may set ``harmonics`` (default n = 2..12), ``film_elements``,
-    ``step``, ``step_min``, ``step_max``.
+    number of shell meridian elements (None: the solver's defaults); ``settings.options``
+    may set ``harmonics`` (default n = 2..12), ``film_elements`` (default: the solver's)
+    and ``step`` (first volume step).
 
     A run that fails to converge before the screen could decide (no bifurcation and no
     drop yet) raises with the solver's message; one that fails after a bifurcation was
     found still gives the screen (the path beyond is not used).
     """
     try:
-        from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
+        from shellgrip.analysis.deflate import deflate
+        from shellgrip.axisym.mesh import GRIPPER_FILM_ELEMENTS
     except ImportError as exc:
         raise SolverUnavailable(f"the axisymmetric deflation is not available ({exc})") \
             from None
@@ -108,32 +109,35 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
 
     opts = dict(settings.options)
     harmonics = tuple(int(n) for n in opts.pop("harmonics", SCREEN_HARMONICS))
-    dopt = DeflationOptions(to=settings.to, harmonics=harmonics,
-                            shell_elements=settings.mesh, stop_at_bifurcation=True, **opts)
-    res = gripper_deflation(design, dopt)
-    bif = res["first_bifurcation"]
-    lim = res["first_limit_point"]
-    v, p = np.asarray(res["dVbar"]), np.asarray(res["P_Pa"])
-    stopped_early = not res["completed"] and bif is None
+    film = int(opts.pop("film_elements", GRIPPER_FILM_ELEMENTS))
+    unknown = sorted(set(opts) - {"step"})
+    if unknown:
+        raise ValueError(f"unknown axisym screen option(s) {unknown}; known: harmonics, "
+                         f"film_elements, step")
+    mesh = (settings.mesh, film) if settings.mesh is not None else None
+    res = deflate(design, solver="axisym", to=settings.to, harmonics=harmonics,
+                  stop_at_bifurcation=True, mesh=mesh, **opts)
+    bif, lim = res.first_bifurcation, res.first_limit_point
+    v, p = np.asarray(res.dVbar), np.asarray(res.P_Pa)
     scr = screen_regime(
         v, p, bifurcation=(bif["dVbar"], bif["P_Pa"], bif["n"]) if bif else None,
         limit=(lim["dVbar"], lim["P_Pa"]) if lim else None, stroke=settings.to,
         dv_step=settings.dv_step, dc_threshold=settings.dc_threshold,
         cf_threshold=settings.cf_threshold, uncertain_margin=settings.uncertain_margin)
-    if stopped_early and scr.regime != 1:
+    if not res.completed and bif is None and scr.regime != 1:
         raise RuntimeError(f"axisymmetric deflation stopped at dVbar = {v[-1]:.4f} before the "
-                           f"screen could decide: {res['message']}")
+                           f"screen could decide: {res.message}")
     details = {
         "screen": True, "reason": scr.reason, "certainty_terms": scr.terms,
         "first_bifurcation": bif, "first_limit_point": lim,
-        "contact_start": res["contact_start"], "completed": res["completed"],
-        "message": res["message"], "harmonics": list(harmonics), "mesh": res["mesh"],
-        "timings_s": res["timings_s"],
+        "contact_start": res.contact_start, "completed": res.completed,
+        "message": res.message, "harmonics": list(harmonics), "mesh": res.mesh,
+        "timings_s": res.timings_s,
         "note": "axisymmetric screen: M_CF not computed, post-buckling not followed",
     }
     return {"metrics": scr.metrics(),
             "curve": {"dVbar": v.tolist(), "P_Pa": p.tolist(),
-                      "P_norm": np.asarray(res["P_norm"]).tolist()},
+                      "P_norm": np.asarray(res.P_norm).tolist()},
             "details": details}
 
 
