@@ -335,6 +335,7 @@ class DigitalTwin:
         self.history: list[tuple[float, float, float, float, float]] = []  # t,s,dVc,p,x
         self.last_p = self.p
         self._s_peak = 0.0  # the largest stroke so far: below it the syringe is inflating
+        self._prev = None   # (t, x, dV_cav, delta) of the previous update
 
     # -- equilibrium ----------------------------------------------------------------------
     def _holding(self) -> bool:
@@ -378,15 +379,25 @@ class DigitalTwin:
 
     def update(self, t: float, s: float, z_tcp: float | None = None) -> float:
         """Advance the state to time ``t`` (s) with plunger stroke ``s`` (m^3) and TCP height
-        ``z_tcp`` (m); returns the suction (Pa).  Calls must come in time order."""
+        ``z_tcp`` (m); returns the suction (Pa).  Calls must come in time order.
+
+        Event times are interpolated linearly between this call and the previous one (the
+        simulators call at irregular intervals), at the crossing of the event's threshold.
+        """
         with self._lock:
             self.s = float(s)
+            prev = self._prev
+            delta = None
             if self.obj is not None and z_tcp is not None:
                 delta = self.obj.top_z - (z_tcp - self.film_offset)
                 self.V_press = self.obj.cap_volume(delta)
                 if delta > 0 and not self.in_contact and not self.grasped:
                     self.in_contact = True
-                    self._record("contact", t, self.equilibrium(self.s, self.V_press))
+                    x = self.equilibrium(self.s, self.V_press)
+                    f = 1.0
+                    if prev is not None and prev[3] is not None and prev[3] < 0 < delta:
+                        f = -prev[3] / (delta - prev[3])
+                    self._record("contact", prev, t, x, f)
                 elif delta <= 0:
                     self.in_contact = False
             x = self.equilibrium(self.s, self.V_press)
@@ -396,12 +407,19 @@ class DigitalTwin:
                     self.grasped = True
                     self.x_touch = self.x_buckle + self.obj.touch_gap
                     x = self.equilibrium(self.s, self.V_press, x)
-                self._record("buckling", t, x, grasped=self.grasped)
+                f = 1.0
+                if prev is not None and prev[1] < self.x_buckle <= x:
+                    f = (self.x_buckle - prev[1]) / (x - prev[1])
+                self._record("buckling", prev, t, x, f, grasped=self.grasped)
             if self._holding() and x < self.x_touch and self.s < self._s_peak:
                 self.released = True
-                self._record("release", t, x)
+                f = 1.0
+                if prev is not None and prev[1] >= self.x_touch > x:
+                    f = (prev[1] - self.x_touch) / (prev[1] - x)
+                self._record("release", prev, t, x, f)
             self._s_peak = max(self._s_peak, self.s)
             self._set_state(x)
+            self._prev = (t, x, self.dV_cav, delta)
             self.history.append((t, self.s, self.dV_cav, self.p, self.x))
             if len(self.history) > 200000:
                 del self.history[:100000]
@@ -414,9 +432,17 @@ class DigitalTwin:
         self.extrapolated = bool(x < self.pv.dV[0] or x > self.pv.dV[-1])
         self.last_p = self.p
 
-    def _record(self, kind: str, t: float, x: float, **extra) -> None:
+    def _record(self, kind: str, prev, t: float, x: float, frac: float, **extra) -> None:
+        """An event between the previous call ``prev`` = (t, x, dV_cav, delta) and now, at
+        the fraction ``frac`` of the interval where its threshold was crossed."""
         self._set_state(x)
-        self.events.append(TwinEvent(kind, t, self.dV_cav, self.p, extra))
+        t_ev, dv_ev, x_ev = t, self.dV_cav, x
+        if prev is not None and 0.0 <= frac < 1.0:
+            t_ev = prev[0] + frac * (t - prev[0])
+            dv_ev = prev[2] + frac * (self.dV_cav - prev[2])
+            x_ev = prev[1] + frac * (x - prev[1])
+        self.events.append(TwinEvent(kind, t_ev, dv_ev, float(self.total_pressure(x_ev)),
+                                     extra))
 
     def update_now(self) -> float:
         """Advance to the clock's time using the plunger and arm callables; returns the
