@@ -226,19 +226,28 @@ def graded_nodes(s0: float, s1: float, n_elements: int, cluster: str = "both",
     return s0 + (s1 - s0) * g
 
 
-#: default number of meridian elements of a dome (hemisphere); one more refinement step
-#: (x 1.5) changes the first eigenvalue by far less than 2 % (tests/axisym/test_dome.py).
-DOME_ELEMENTS = 48
+#: default number of meridian elements of a hemisphere; the default mesh takes the larger of
+#: this (scaled with theta) and 1.7 theta / sqrt(hbar), about 8 elements per wavelength of
+#: the short sphere-like modes (2 pi sqrt(R h) / (3 (1 - nu^2))^(1/4)) that decide domes
+#: near theta = pi.  A hemisphere converges fast (hbar = 0.005, n = 2: 16 elements are
+#: within 0.04 % of 72); the 2 % refinement criterion is tested in tests/axisym.
+DOME_ELEMENTS = 24
+
+
+def default_dome_elements(dome) -> int:
+    """Default meridian element count of a dome (see :data:`DOME_ELEMENTS`), 16..120."""
+    n = max(DOME_ELEMENTS * dome.theta / (math.pi / 2), 1.7 * dome.theta / math.sqrt(dome.hbar))
+    return int(min(120, max(16, round(n))))
 
 
 def dome_mesh(dome, n_elements: int | None = None) -> MeridianMesh:
     """One sphere branch from the valve edge (clamped) to the base (free or clamped).
 
     A dome with theta = pi closes at the bottom pole: that end is an ``"axis"`` end.
-    ``n_elements`` defaults to :data:`DOME_ELEMENTS` scaled with the meridian length.
+    ``n_elements`` defaults to :func:`default_dome_elements`.
     """
     if n_elements is None:
-        n_elements = max(16, int(round(DOME_ELEMENTS * math.sqrt(dome.theta / (math.pi / 2)))))
+        n_elements = default_dome_elements(dome)
     R = dome.R
     s0, s1 = R * dome.valve_angle, R * dome.theta
     end = "axis" if dome.theta > math.pi - 1e-9 else dome.base
