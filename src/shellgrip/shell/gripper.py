@@ -242,12 +242,17 @@ class GripperMesh:
 
     @classmethod
     def from_level(cls, n: int) -> GripperMesh:
-        """Near-square cells from one number, the equator node count ``n`` (multiple of 4):
-        n_merid = n / 4 (a quarter circumference along the meridian), n_film ~ n / 6."""
+        """Mesh from one number, the equator node count ``n`` (multiple of 4):
+        n_merid = n / 4 (near-square cells on the hemisphere) and n_film = n / 2 film rings.
+
+        The film carries most of the deformation before buckling: with near-square film
+        cells (n / 6 rings) the pre-buckling pressure came out 1.6-2 times the
+        axisymmetric solver's at n = 16-32; with n / 2 rings at n = 16 it agrees to 2 % at
+        dVbar = -0.02 on a rigid shell (docs/deflation.md)."""
         if not isinstance(n, (int, np.integer)) or n < 8 or n % 4:
             raise ValueError(f"mesh level (nodes on the equator) must be a multiple of 4 and "
                              f">= 8, got {n!r}")
-        return cls(int(n), max(2, n // 4), max(2, round(n / 6)))
+        return cls(int(n), max(2, n // 4), max(3, n // 2))
 
     def to_dict(self) -> dict:
         return {"n_circ": self.n_circ, "n_merid": self.n_merid, "n_film": self.n_film,
