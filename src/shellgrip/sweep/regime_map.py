@@ -208,8 +208,12 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
     for reg in (1, 2, 3):
         ax.plot([], [], "s", color=REGIME_COLOURS[reg], ms=10, label=f"{reg} {REGIME_NAMES[reg]}")
     if log_axes:
+        from matplotlib.ticker import NullFormatter
+
         ax.set_xscale("log")
         ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):  # minor labels collide on a decade-wide axis
+            axis.set_minor_formatter(NullFormatter())
     ax.set_xlabel(r"$\bar h = h/R$ (shell)")
     ax.set_ylabel(r"$\bar t = t/R$ (film)")
     solvers = sorted({p.solver for p in pts if p.regime is not None and p.solver})
