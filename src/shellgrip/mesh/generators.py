@@ -186,6 +186,7 @@ def dome_mesh(
     pole: bool = False,
     grading: float = 1.0,
     ring_multiple: int = 4,
+    end_refinement: float = 0.0,
 ) -> Mesh:
     """Spherical cap of radius R (m), cap angle ``theta`` (rad) about +z, pole at the top.
 
@@ -195,6 +196,9 @@ def dome_mesh(
     their radius (a multiple of ``ring_multiple``), so triangles stay near-equilateral;
     neighbouring rings are zipped by angle.  ``grading`` is the ratio of the meridional
     spacing at the pole side to that at the base (> 1 refines towards the base).
+    ``end_refinement`` = a in [0, 1) refines both ends instead: the meridional spacing
+    varies as 1 - a cos(2 pi s) along the meridian (s in [0, 1]), so the ends get
+    (1 - a)/(1 + a) of the spacing in the middle.
 
     With ``pole=True`` the cap is closed by a polar node; the valve set is then the pole
     and the first ring (at ``valve_angle``), a clamped region rather than a hole edge.
@@ -209,7 +213,14 @@ def dome_mesh(
         )
     if n_circ % ring_multiple:
         raise ValueError(f"n_circ = {n_circ} must be a multiple of ring_multiple = {ring_multiple}")
-    colat = _graded(valve_angle, theta, n_merid, grading)
+    if not (0.0 <= end_refinement < 1.0):
+        raise ValueError(f"end_refinement must lie in [0, 1), got {end_refinement!r}")
+    if end_refinement > 0.0:
+        sv = np.linspace(0.0, 1.0, n_merid + 1)
+        sv = sv - end_refinement * np.sin(2 * math.pi * sv) / (2 * math.pi)
+        colat = valve_angle + (theta - valve_angle) * sv
+    else:
+        colat = _graded(valve_angle, theta, n_merid, grading)
     radii = R * np.sin(colat)
     counts = _ring_counts(radii, n_circ, max(ring_multiple, 8), ring_multiple)
     if abs(math.sin(theta) - np.sin(colat).max()) < 1e-12:

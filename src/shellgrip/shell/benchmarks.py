@@ -193,6 +193,7 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (scordelis_lo_case, dict(n=32)),
             (pinched_cylinder_case, dict(n=48)),
             (cantilever_case, dict(nx=32, ny=4, steps=8)),
+            (sze_hemisphere_case, dict(n=24, steps=10)),
         ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=64))
              for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
     out = []
@@ -238,4 +239,39 @@ def cantilever_case(nx: int = 32, ny: int = 4, steps: int = 8,
                         tolerance, mesh_txt, mesh.n_points, len(model.free), dt),
         BenchmarkResult("#8 cantilever end shear, tip w", CANTILEVER_REF["w"], float(u[2]),
                         tolerance, mesh_txt, mesh.n_points, len(model.free), dt),
+    ]
+
+
+#: Sze, Liu & Lo 2004 (VERIFICATION.md #9): hemisphere of #5 under alternating radial
+#: forces, radial displacements at P_max: outward-loaded point 4.067, inward-loaded 8.178
+SZE_HEMISPHERE_REF = {"outward": 4.067, "inward": 8.178}
+
+
+def sze_hemisphere_case(n: int = 16, steps: int = 10, p_max_full: float = 400.0,
+                        tolerance: float = 0.02) -> list[BenchmarkResult]:
+    """Large-deflection version of #5 (quarter model): each of the two quarter-model
+    point loads is p_max_full / 2 (a load on a symmetry plane is halved; VERIFICATION.md
+    marks the load convention [confirm]).  Load control in ``steps`` equal steps."""
+    from shellgrip.shell.static import solve_load_steps
+
+    t0 = time.perf_counter()
+    R, t, E, nu = 10.0, 0.04, 6.825e7, 0.3
+    mesh = sphere_patch_mesh(R, math.radians(18.0), math.pi / 2, 0.0, math.pi / 2, n, n,
+                             "alternating")
+    s = mesh.node_sets
+    top = s["u0"][0]
+    sup = Supports(fixed=(([top], (2,)),), symmetry=((s["v0"], 1), (s["v1"], 0)))
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, nu), t, sup)
+    a, b = s["u1"][0], s["u1"][-1]
+    F = p_max_full / 2.0
+    f = point_loads(model, [a, b], [[F, 0, 0], [0, -F, 0]])
+    path = solve_load_steps(model, f, np.linspace(1.0 / steps, 1.0, steps))
+    u = model.displacements(path[-1][1])
+    dt = time.perf_counter() - t0
+    txt = f"{n}x{n} quarter, {steps} load steps"
+    return [
+        BenchmarkResult("#9 Sze hemisphere, outward point", SZE_HEMISPHERE_REF["outward"],
+                        float(u[a, 0]), tolerance, txt, mesh.n_points, len(model.free), dt),
+        BenchmarkResult("#9 Sze hemisphere, inward point", SZE_HEMISPHERE_REF["inward"],
+                        float(-u[b, 1]), tolerance, txt, mesh.n_points, len(model.free), dt),
     ]

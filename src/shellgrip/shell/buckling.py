@@ -32,17 +32,24 @@ from shellgrip.solvers.linear import factorize
 @dataclass(frozen=True)
 class DomeMeshSpec:
     """Resolution of a dome mesh: ``n_circ`` nodes on the base ring, ``n_merid`` rings of
-    elements along the meridian (default: near-square elements), ``grading`` = meridional
-    spacing at the pole / at the base."""
+    elements along the meridian (default 1.75 n_circ theta / (2 pi)), ``grading`` =
+    meridional spacing at the pole / at the base.
+
+    The default grading 0.3 refines towards the clamped pole: with a coarse pole (grading
+    2) a spurious n = 1 tilt mode about the small clamp came out *below* n = 2 (0.45
+    E hbar^3 at hbar = 0.01, dead load, where the shell-of-revolution solver gives 3.08);
+    refining the pole moves it up (0.60 at grading 0.5, 0.80 at 0.3) while n = 2 stays
+    put (docs/shell-formulation.md)."""
 
     n_circ: int = 64
     n_merid: int | None = None
-    grading: float = 2.0
+    grading: float = 1.0
+    end_refinement: float = 0.6
 
     def rings(self, theta: float) -> int:
         if self.n_merid is not None:
             return self.n_merid
-        return max(4, int(round(self.n_circ * theta / (2 * math.pi) * 1.25)))
+        return max(4, int(round(self.n_circ * theta / (2 * math.pi) * 1.75)))
 
 
 @dataclass(frozen=True)
@@ -63,7 +70,7 @@ class ShellBucklingResult:
     Attributes:
         modes: ascending :class:`ShellMode` list.
         lowest_by_n: {n: lowest P_c / (E hbar^3) among the modes found with that n}.
-        n_circ, n_merid, n_nodes, ndof: mesh size.
+        n_circ, n_merid, n_nodes, ndof, n_triangles: mesh size.
         load: ``"follower"`` or ``"dead"``; base: ``"free"`` or ``"clamped"``.
         hbar, theta (rad), E (Pa).
         files: paths written.
@@ -75,6 +82,7 @@ class ShellBucklingResult:
     n_merid: int
     n_nodes: int
     ndof: int
+    n_triangles: int
     load: str
     base: str
     hbar: float
@@ -94,7 +102,7 @@ def dome_model(dome, mesh: DomeMeshSpec | int | None = None) -> ShellModel:
     ``dome.valve_angle`` with a clamped edge, base free or clamped."""
     spec = _spec(mesh)
     m = dome_mesh(dome.R, dome.theta, spec.n_circ, spec.rings(dome.theta), dome.valve_angle,
-                  grading=spec.grading)
+                  grading=spec.grading, end_refinement=spec.end_refinement)
     clamped = [m.node_sets["valve"]]
     if dome.base == "clamped":
         clamped.append(m.node_sets["base"])
@@ -201,6 +209,7 @@ def buckle_dome(dome, load: str = "follower", modes: int = 5, mesh=None, out=Non
     result = ShellBucklingResult(
         modes=out_modes[:modes], lowest_by_n=lowest, n_circ=spec.n_circ,
         n_merid=spec.rings(dome.theta), n_nodes=model.mesh.n_points, ndof=len(model.free),
+        n_triangles=model.mesh.n_triangles,
         load=load, base=dome.base, hbar=dome.hbar, theta=dome.theta, E=dome.E,
         seconds=time.perf_counter() - t0, files=files)
     if out is not None:
@@ -252,7 +261,8 @@ def buckle_shell(dome, load: str = "follower", modes: int = 5, mesh=None, out=No
         solver="shell", load=load, base=dome.base, R=dome.R, h=dome.h, hbar=dome.hbar,
         theta=dome.theta, E=dome.E, nu=dome.material.nu, valve_angle=dome.valve_angle,
         rows=rows, modes=mode_rows, lowest=lowest, ring_analogy_P_c_Pa=ring,
-        mesh={"n_circ": r.n_circ, "n_merid": r.n_merid, "nodes": r.n_nodes, "dofs": r.ndof,
+        mesh={"elements": r.n_triangles, "n_circ": r.n_circ, "n_merid": r.n_merid,
+              "nodes": r.n_nodes, "dofs": r.ndof,
               "element": "rotation-free Kirchhoff-Love triangle (mid-edge normals)"},
         elapsed_s=r.seconds,
         extra={"lowest_P_norm_by_n": {str(k): v / 1.0 for k, v in r.lowest_by_n.items()},

@@ -33,12 +33,16 @@ class EigenPairs:
     Attributes:
         values: (k,) load factors lambda.
         vectors: (n, k) modes (unit 2-norm columns, real).
-        residuals: (k,) relative residuals ||(K0 + lambda Kd) phi|| / ||K0 phi||.
+        residuals: (k,) relative residuals ||(K0 + lambda Kd) phi|| / ||K0 phi|| of the
+            pairs as computed (complex lambda and phi when K_delta is non-symmetric).
+        imag: (k,) imaginary parts of lambda (0 for a symmetric problem; small for the
+            split sin/cos pairs of a non-symmetric one).
     """
 
     values: np.ndarray
     vectors: np.ndarray
     residuals: np.ndarray
+    imag: np.ndarray | None = None
 
 
 def buckling_eigenpairs(K0, Kd, k: int = 6, sigma: float = 0.0, tol: float = 1e-10,
@@ -69,20 +73,23 @@ def buckling_eigenpairs(K0, Kd, k: int = 6, sigma: float = 0.0, tol: float = 1e-
         ) from None
     keep = mu.real > 0
     mu, vec = mu[keep], vec[:, keep]
-    lam = sigma + 1.0 / mu.real
-    order = np.argsort(lam)
-    lam, vec = lam[order], vec[:, order]
-    # degenerate pairs may come out complex-rotated: take the larger real/imag part
+    lam_c = sigma + 1.0 / mu
+    order = np.argsort(lam_c.real)
+    lam_c, vec = lam_c[order], vec[:, order]
+    # residuals of the pairs as ARPACK returns them (complex when a non-symmetric K_delta
+    # splits a degenerate sin/cos pair into lambda +- i eps)
+    res = np.array([
+        np.linalg.norm(K0 @ v + l * (Kd @ v)) / max(np.linalg.norm(K0 @ v), 1e-300)
+        for l, v in zip(lam_c, vec.T, strict=True)
+    ])
+    lam = lam_c.real
+    # real modes: the larger of the real and imaginary parts of each vector
     vr = np.where(np.linalg.norm(vec.real, axis=0) >= np.linalg.norm(vec.imag, axis=0),
                   vec.real, vec.imag)
     vr = vr / np.linalg.norm(vr, axis=0)
-    res = np.array([
-        np.linalg.norm(K0 @ v + l * (Kd @ v)) / max(np.linalg.norm(K0 @ v), 1e-300)
-        for l, v in zip(lam, vr.T, strict=True)
-    ])
     if np.any(res > max_residual):
         raise EigenError(
             f"buckling eigenpairs have relative residuals up to {res.max():.2e} "
             f"(> {max_residual:.0e}); tighten tol or check the matrices"
         )
-    return EigenPairs(lam, vr, res)
+    return EigenPairs(lam, vr, res, lam_c.imag.copy())
