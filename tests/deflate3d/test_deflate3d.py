@@ -122,3 +122,20 @@ def test_classification_of_runs_that_stop():
     assert m["regime"] == 0
     m = _metrics(dv[:21], P[:21], eq[:21], ring, opt, stopped=False)
     assert m["regime"] == 3
+
+
+def test_cli_entry_rejects_bad_options_before_computing():
+    from shellgrip.analysis.deflate3d import run_cli
+
+    d = GripperDesign()
+    with pytest.raises(ValueError, match="imperfection"):
+        run_cli(d, to=0.1, method="dynamic", imperfection="bogus", mesh=None, out=None,
+                log=None)
+    with pytest.raises(ValueError, match="multiple of 4"):
+        run_cli(d, to=0.1, method="dynamic", imperfection="none", mesh=10, out=None, log=None)
+    with pytest.raises(ValueError, match="equator nodes"):
+        run_cli(d, to=0.1, method="dynamic", imperfection="none", mesh="fine", out=None,
+                log=None)
+    with pytest.raises(ValueError, match="method"):
+        Deflate3DOptions(method="explicit")
+    assert Deflate3DOptions(method="arclength").method == "static"

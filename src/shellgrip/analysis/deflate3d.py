@@ -753,7 +753,10 @@ def _mesh_option(mesh) -> GripperMesh:
         return GripperMesh()
     if isinstance(mesh, GripperMesh):
         return mesh
-    if isinstance(mesh, (tuple, list)) and len(mesh) == 3:
+    if isinstance(mesh, (tuple, list)):
+        if len(mesh) != 3:
+            raise ValueError(f"a 3D gripper mesh is N (equator nodes) or (n_circ, n_merid, "
+                             f"n_film), got {mesh!r}")
         return GripperMesh(*(int(v) for v in mesh))
     return GripperMesh.from_level(int(mesh))
 
@@ -766,7 +769,8 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
     :class:`~shellgrip.analysis.deflate.DeflationResult`: ``equator_dr_m`` is the mean
     radial displacement of the equator nodes, ``first_bifurcation`` the first increment
     with M_CF > 0.01 (the 3D departure from axisymmetry; ``n`` = 2 by construction of
-    the metric), ``first_limit_point`` the first local maximum of P.  ``mesh`` is the
+    the metric), ``first_limit_point`` the first local maximum of P, ``contact_start``
+    the first film-shell contact (detected, not enforced).  ``mesh`` is the
     equator node count N (:meth:`GripperMesh.from_level`), a (n_circ, n_merid, n_film)
     triple or a GripperMesh.  For the full 3D result (regime metrics, equator history)
     call :func:`deflate3d` directly.
@@ -792,10 +796,14 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
     if peaks.size:
         k = int(peaks[0])
         lp = {"dVbar": float(res.dVbar[k]), "P_Pa": float(res.P[k]), "P_norm": float(res.P[k] / ps)}
+    contact = None
+    if math.isfinite(res.contact_dVbar):
+        k = int(np.flatnonzero(res.contact_gap <= 0)[0])
+        contact = {"dVbar": float(res.dVbar[k]), "P_Pa": float(res.P[k])}
     return DeflationResult(
         solver="shell", hbar=design.hbar, tbar=design.tbar, E_Pa=E, V0_m3=res.V0,
         dVbar=res.dVbar, P_Pa=res.P, P_norm=res.P / ps, equator_dr_m=dr,
-        first_bifurcation=bif, first_limit_point=lp, contact_start=None,
+        first_bifurcation=bif, first_limit_point=lp, contact_start=contact,
         completed=res.stopped is None,
         message=res.stopped or "reached the end of the stroke", mesh=res.mesh,
         csv_path=res.files.get("curve_csv"), timings_s={**res.timings, "total": res.elapsed_s})
