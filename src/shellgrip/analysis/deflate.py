@@ -37,6 +37,9 @@ class DeflationResult:
         equator_dr_m: (m,) radial displacement of the equator (axisym).
         first_bifurcation: ``{"dVbar", "P_Pa", "P_norm", "n"}``: the first volume at which a
             harmonic n >= 1 loses stability on the axisymmetric path (None if none).
+        bifurcations: the first loss of stability of every checked harmonic, in the order
+            met along the path (``n``, ``dVbar``, ``P_Pa``, ``P_norm``, located to the volume
+            step), e.g. to see the first n >= 2 when n = 1 goes first.
         first_limit_point: ``{"dVbar", "P_Pa", "P_norm"}``: first maximum of P along the
             axisymmetric path (None if none).
         contact_start: ``{"dVbar", "P_Pa"}`` where the film first touches the shell
@@ -64,6 +67,7 @@ class DeflationResult:
     mesh: dict
     csv_path: str | None = None
     timings_s: dict = field(default_factory=dict)
+    bifurcations: tuple = ()
 
     def to_dict(self, curve: bool = True) -> dict:
         d = asdict(self)
@@ -135,6 +139,7 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
         contact_start=r["contact_start"], completed=r["completed"], message=r["message"],
         mesh=r["mesh"], csv_path=str(Path(out) / "pv_curve.csv") if out is not None else None,
         timings_s={**r["timings_s"], "total": time.perf_counter() - t0},
+        bifurcations=tuple(r["bifurcations"]),
     )
     if out is not None:
         (Path(out) / "deflate.json").write_text(json.dumps(res.to_dict(curve=False), indent=2))

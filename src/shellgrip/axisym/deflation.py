@@ -55,7 +55,7 @@ class DeflationOptions:
         shell_elements, film_elements: meridian elements (None: mesh defaults).
         step, step_min, step_max: volume steps in dVbar.
         check_bifurcation: run the harmonic checks.
-        bisections: bisection steps locating the first bifurcation.
+        bisections: bisection steps locating the first bifurcation (step_max / 2^7 ~ 2e-4).
         stop_at_bifurcation: stop the path at the first bifurcation.
     """
 
@@ -67,7 +67,7 @@ class DeflationOptions:
     step_min: float = 1e-5
     step_max: float = 0.025
     check_bifurcation: bool = True
-    bisections: int = 10
+    bisections: int = 7
     stop_at_bifurcation: bool = False
 
     def __post_init__(self):
@@ -192,7 +192,9 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
     Returns:
         dict with arrays ``dVbar``, ``P_Pa``, ``P_norm``, ``equator_dr_m``,
         ``contact_gap_m``; events ``first_bifurcation`` ({dVbar, P_Pa, P_norm, n} or
-        None), ``first_limit_point`` ({dVbar, P_Pa, P_norm} or None), ``contact_start``
+        None), ``bifurcations`` (the first loss of stability of every harmonic, in the
+        order met, located to the volume step), ``first_limit_point`` ({dVbar, P_Pa, P_norm}
+        or None), ``contact_start``
         ({dVbar, P_Pa} or None); ``completed``, ``message``, ``mesh``, ``V0_m3``,
         ``timings_s``.
     """
@@ -245,6 +247,7 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
         return row
 
     bifurcation = None
+    crossings: dict[int, dict] = {}
     message = "reached the end of the stroke"
     completed = False
     t_checks = 0.0
@@ -274,12 +277,21 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
                     break
                 continue
             unstable = []
-            if opt.check_bifurcation and bifurcation is None:
+            pending = [k for k in harmonics if k not in crossings]
+            if opt.check_bifurcation and pending:
                 tc = time.perf_counter()
-                unstable = path.unstable_harmonics(res.x, harmonics)
-                if unstable:
+                unstable = path.unstable_harmonics(res.x, pending)
+                if unstable and bifurcation is None:
                     bifurcation = _locate_bifurcation(path, y, target, res.x, new_target,
                                                       unstable, opt.bisections)
+                P_mid = 0.5 * (path.split(y)[1] + path.split(res.x)[1])
+                for k in unstable:  # later harmonics: located to the step only
+                    crossings[k] = {"n": k, "dVbar": -0.5 * (target + new_target),
+                                    "P_Pa": P_mid, "P_norm": P_mid / path.Pscale,
+                                    "dVbar_bracket": [-target, -new_target]}
+                if bifurcation is not None and bifurcation["n"] in unstable:
+                    crossings[bifurcation["n"]] = {k: bifurcation[k] for k in (
+                        "n", "dVbar", "P_Pa", "P_norm", "dVbar_bracket")}
                 t_checks += time.perf_counter() - tc
             prev_y, prev_target = y, target
             y, target = res.x, new_target
@@ -313,6 +325,8 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
         "film_centre_dz_m": np.array([r["film_centre_dz_m"] for r in rows]),
         "contact_gap_m": gaps,
         "first_bifurcation": bifurcation, "first_limit_point": limit,
+        "bifurcations": [crossings[k] for k in sorted(crossings, key=lambda k: (
+            -crossings[k]["dVbar"], k))],
         "contact_start": contact, "completed": completed, "message": message,
         "mesh": {"shell_elements": path.mesh.branches[0].n_elements,
                  "film_elements": path.mesh.branches[1].n_elements,
