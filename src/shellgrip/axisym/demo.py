@@ -21,8 +21,10 @@ def demo_step(out: Path) -> dict:
     csv_path = out / "axisym_dome_study.csv"
     if csv_path.exists():
         csv_path.unlink()  # a demo starts fresh
+    # harmonics 0..8 keep the step short; n = 2 decides the domes and every n within 1 %
+    # of the minimum decides the complete sphere (tests/axisym/test_closed_form.py)
     rows = dome_study(np.array([0.005, 0.03, 0.1]), np.radians([45.0, 90.0, 135.0, 180.0]),
-                      csv_path=csv_path)
+                      harmonics=range(0, 9), csv_path=csv_path)
     png = out / "axisym_dome_study.png"
     plot_dome_study(rows, png)
     d = Dome()  # the default shell: hbar = 0.052, hemisphere
