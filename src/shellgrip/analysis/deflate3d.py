@@ -70,6 +70,8 @@ class Deflate3DOptions:
         dv_step: resampling step of M_DC (dVbar); dc_threshold, cf_threshold: SPEC 0.15, 0.10.
         snapshot_dv: |dVbar| between VTU snapshots.
         rtol: Newton tolerance on the residual relative to the force scale E hbar^3 R^2.
+        turn_back: the static path stops when it recedes by this much in |dVbar| from its
+            farthest point (a volume limit point); max_increments: static path length cap.
     """
 
     to: float = 0.84
@@ -92,6 +94,8 @@ class Deflate3DOptions:
     cf_threshold: float = regimes.CF_THRESHOLD
     snapshot_dv: float = 0.04
     rtol: float = 1e-6
+    turn_back: float = 0.05
+    max_increments: int = 2000
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -368,7 +372,8 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     timings["path_s"] = t_path
     timings["linear_solve_and_other_s"] = t_path - sum(timer.t.values())
     arr = {k: np.array(v) for k, v in rec.items()}
-    metrics = _metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped is not None)
+    metrics = _metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped is not None,
+                       snap_check=options.method == "dynamic")
     elapsed = time.perf_counter() - t_start
     files = dict(writer.files)
     res = Deflation3D(
@@ -420,12 +425,14 @@ def unresolved_snap_drop(P) -> float:
     return float((p[k] - p[k:].min()) / p[k])
 
 
-def _metrics(dv, P, eq, eq_ref, options, stopped: bool = False) -> dict:
-    """Regime metrics of a run.  A run that stopped is classified only if it stopped in
-    a snap: a drop of P by more than the M_DC threshold after its maximum (at an almost
-    constant volume, so between two readings of the uniformly resampled curve had the run
-    continued) makes it destructive with onset method ``"snap_unresolved"``; otherwise
-    the regime is 0 (undetermined)."""
+def _metrics(dv, P, eq, eq_ref, options, stopped: bool = False, snap_check: bool = True
+             ) -> dict:
+    """Regime metrics of a run.  A dynamic run that stopped is classified only if it
+    stopped in a snap: a drop of P by more than the M_DC threshold after its maximum (at an
+    almost constant volume, so between two readings of the uniformly resampled curve had
+    the run continued) makes it destructive with onset method ``"snap_unresolved"``;
+    otherwise (and for any stopped static run, ``snap_check=False``, whose readings after
+    a volume limit point recede in volume) the regime is 0 (undetermined)."""
     nan = math.nan
     none = regimes.Onset(nan, nan, "none")
     if dv.size < 2 or abs(dv[-1]) < 2 * options.dv_step:
@@ -437,7 +444,7 @@ def _metrics(dv, P, eq, eq_ref, options, stopped: bool = False) -> dict:
     hit = np.flatnonzero(cf > 0.01)
     nonaxi = float(dv[hit[0]]) if hit.size else nan
     if stopped:
-        drop = unresolved_snap_drop(P)
+        drop = unresolved_snap_drop(P) if snap_check else 0.0
         if drop > options.dc_threshold:
             k = int(np.argmax(P))
             return {"regime": 1, "regime_name": "destructive (snap; the run stopped in it)",
@@ -588,6 +595,7 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
     prev = (np.zeros(n), -1.0)  # orientation: deflate first
     s_total = 0.0
     k = 0
+    tau_min = 0.0
     final = False
     while True:
         norm_t = math.sqrt(1.0 + (np.linalg.norm(tu) / L) ** 2)
@@ -649,10 +657,21 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
         s_total += ds
         prev = (u1 - u, t1 - tau)
         u, lam, tau = u1, l1, t1
+        tau_min = min(tau_min, tau)
         if log_state:
             log_state(k, s_total, u, lam, 0.0, it, ds, V0 * (1.0 + tau))
         if final:
             return u
+        if tau > tau_min + o.turn_back:
+            # past a volume limit point the path recedes; a volume-controlled deflation
+            # jumps there instead, which a static path cannot follow
+            raise _PathStopped(
+                f"the static path turned back at a volume limit point, dVbar = {tau_min:.4f} "
+                f"(now {tau:.4f}): a volume-controlled deflation jumps there; use "
+                "method='dynamic'", u)
+        if k >= o.max_increments:
+            raise _PathStopped(f"max_increments = {o.max_increments} reached at dVbar = "
+                               f"{tau:.4f}", u)
         tu, tl = tangent(u, lam, tau)
         if it <= 4:
             ds = min(o.ds_max * math.sqrt(2.0), 1.5 * ds)
