@@ -219,8 +219,16 @@ def buckle_dome(dome, load: str = "follower", modes: int = 5, mesh=None, out=Non
     return result
 
 
-def mode_shape(dome, mesh=None, load: str = "follower", which: int = 0):
-    """(mesh, displacement (n, 3) of mode ``which`` scaled to 0.1 R, result) for plots."""
+def mode_shape(dome, mesh=None, load: str = "follower", n_wanted: int | None = 2,
+               k: int = 6):
+    """(mesh, displacement (n, 3) scaled to 0.1 R, P_c (Pa), n) of the lowest mode whose
+    wave number is ``n_wanted`` (None: the lowest mode of any n), for plots.
+
+    n = 2 by default: the saddle of SPEC section 3.  On coarse meshes the 3D solver also
+    returns an n = 1 tilt mode about the small polar clamp at too low a pressure (it rises
+    under pole refinement towards the shell-of-revolution value, docs/shell-formulation.md),
+    so the first mode of any n is not the one to draw.
+    """
     spec = _spec(mesh)
     model = dome_model(dome, spec)
     zero = np.zeros(model.ndof)
@@ -230,11 +238,14 @@ def mode_shape(dome, mesh=None, load: str = "follower", which: int = 0):
     Kd = model.hessian_derivative(zero, u1)
     if load == "follower":
         Kd = Kd + follower_pressure_stiffness(model, zero, 1.0)
-    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=max(4, which + 2))
-    u = model.displacements(model.expand(pairs.vectors[:, which]))
-    n, _ = wave_number(model, model.expand(pairs.vectors[:, which]),
-                       model.mesh.node_sets["base"] if dome.base == "free" else None)
-    return model.mesh, u / np.abs(u).max() * 0.1 * dome.R, float(pairs.values[which]), n
+    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=k)
+    base = model.mesh.node_sets["base"] if dome.base == "free" else None
+    for lam, vec in zip(pairs.values, pairs.vectors.T, strict=True):
+        n, _ = wave_number(model, model.expand(vec), base)
+        if n_wanted is None or n == n_wanted:
+            u = model.displacements(model.expand(vec))
+            return model.mesh, u / np.abs(u).max() * 0.1 * dome.R, float(lam), n
+    raise ValueError(f"no mode with n = {n_wanted} among the lowest {k}; ask for more")
 
 
 def buckle_shell(dome, load: str = "follower", modes: int = 5, mesh=None, out=None):
@@ -266,5 +277,9 @@ def buckle_shell(dome, load: str = "follower", modes: int = 5, mesh=None, out=No
               "element": "rotation-free Kirchhoff-Love triangle (mid-edge normals)"},
         elapsed_s=r.seconds,
         extra={"lowest_P_norm_by_n": {str(k): v / 1.0 for k, v in r.lowest_by_n.items()},
-               "files": r.files, "P_norm_scale_Pa": eh3},
+               "files": r.files, "P_norm_scale_Pa": eh3,
+               "warning": ("the first mode has n = 1: on the 3D meshes so far this tilt "
+                           "mode about the small polar clamp is unconverged (too low); "
+                           "compare n = 2 (lowest_P_norm_by_n)")
+               if r.modes[0].n == 1 else None},
     )

@@ -18,7 +18,9 @@ def plot_mode(mesh, u, path, title: str = "") -> Path:
     mag = np.linalg.norm(u, axis=1)
     surf = ax.plot_trisurf(x[:, 0], x[:, 1], x[:, 2], triangles=mesh.triangles,
                            cmap="viridis", linewidth=0.1, edgecolor="k", antialiased=True)
-    surf.set_array(mag[mesh.triangles].mean(axis=1))
+    vals = mag[mesh.triangles].mean(axis=1)
+    surf.set_array(vals)
+    surf.set_clim(vals.min(), vals.max())
     ax.set_box_aspect((1, 1, 0.5))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -31,8 +33,13 @@ def plot_mode(mesh, u, path, title: str = "") -> Path:
 
 
 def demo_step(out: Path) -> dict:
-    """First buckling mode of the default free dome (hbar = 0.052, hemisphere, follower
-    pressure) on a coarse 3D mesh (32 base nodes): PNG + VTU."""
+    """The n = 2 (saddle) buckling mode of the default free dome (hbar = 0.052,
+    hemisphere, follower pressure) on a coarse 3D mesh (32 base nodes): PNG + VTU.
+
+    The lowest n = 2 mode is drawn, not the lowest of any n: on this coarse mesh the 3D
+    solver ranks a spurious n = 1 tilt mode about the polar clamp first (see
+    :func:`shellgrip.shell.buckling.mode_shape`).
+    """
     from shellgrip.design import Dome
     from shellgrip.jaxconfig import ensure_x64
     from shellgrip.mesh import write_mesh
@@ -41,9 +48,10 @@ def demo_step(out: Path) -> dict:
     ensure_x64()
     out = Path(out)
     dome = Dome()
-    mesh, u, pc, n = mode_shape(dome, DomeMeshSpec(32), load="follower")
+    mesh, u, pc, n = mode_shape(dome, DomeMeshSpec(32), load="follower", n_wanted=2)
+    u = 2.5 * u  # drawn at 0.25 R so the ovalised base is visible
     png = plot_mode(mesh, u, out / "shell_free_dome_mode1.png",
-                    f"free dome, first mode: n = {n}, P_c/(E hbar^3) = "
+                    f"free dome, first n = 2 mode, P_c/(E hbar^3) = "
                     f"{pc / (dome.E * dome.hbar ** 3):.3f}")
     vtu = write_mesh(out / "shell_free_dome_mode1.vtu", mesh, displacement=u)
     return {"P_c_Pa": pc, "P_norm": pc / (dome.E * dome.hbar**3), "n": n,
