@@ -34,6 +34,7 @@ def solve_load_steps(model, f_ref, factors, d0=None, rtol: float = 1e-7, max_ite
     Returns a list of (lam, d (ndof,), NewtonResult).  Raises ValueError naming the load
     factor and the residual history when a step cannot be converged.
     """
+    from shellgrip.solvers.linear import single_threaded_blas
     from shellgrip.solvers.linear import solve as sparse_solve
     from shellgrip.solvers.newton import NewtonOptions, newton
 
@@ -55,10 +56,11 @@ def solve_load_steps(model, f_ref, factors, d0=None, rtol: float = 1e-7, max_ite
         def tangent(x):
             return model.hessian(model.expand(x))
 
-        res = newton(residual, tangent, d[free], solve=sparse_solve,
-                     options=NewtonOptions(rtol=0.0, atol=rtol * scale * lam,
-                                           step_tol=1e-10 * size, max_iter=max_iter,
-                                           line_search=False))
+        with single_threaded_blas():
+            res = newton(residual, tangent, d[free], solve=sparse_solve,
+                         options=NewtonOptions(rtol=0.0, atol=rtol * scale * lam,
+                                               step_tol=1e-10 * size, max_iter=max_iter,
+                                               line_search=False))
         if not res.converged:
             if cuts >= 5:
                 raise ValueError(

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from shellgrip.solvers.linear import factorize
+from shellgrip.solvers.linear import factorize, single_threaded_blas
 
 
 class EigenError(RuntimeError):
@@ -65,7 +65,8 @@ def buckling_eigenpairs(K0, Kd, k: int = 6, sigma: float = 0.0, tol: float = 1e-
     op = spla.LinearOperator((n, n), matvec=lambda x: -lu(Kd @ x), dtype=float)
     ncv = min(n - 1, max(2 * k + 1, 24))
     try:
-        mu, vec = spla.eigs(op, k=k, which="LR", tol=tol, ncv=ncv, maxiter=20 * n)
+        with single_threaded_blas():  # many repeated LU solves: no BLAS thread fights
+            mu, vec = spla.eigs(op, k=k, which="LR", tol=tol, ncv=ncv, maxiter=20 * n)
     except spla.ArpackNoConvergence as exc:
         raise EigenError(
             f"ARPACK did not converge for k = {k} (got {len(exc.eigenvalues)}): ask for "
