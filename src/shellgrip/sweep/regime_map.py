@@ -231,6 +231,10 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
         od = p.row["onset_dVbar"]
         if od is not None and math.isfinite(od):
             axc.plot(-od, np.interp(-od, x, y), "o", color=REGIME_COLOURS[reg], mec="k")
+    peaks = [float(np.nanmax(c["P_norm"] if "P_norm" in c else c["P_Pa"]))
+             for _, c in examples.values()]
+    if peaks and min(peaks) > 0 and max(peaks) / min(peaks) > 30:
+        axc.set_yscale("log")  # thin shells' P / (E hbar^3) dwarfs the others
     axc.set_xlabel(r"$-\Delta V / V_0$")
     axc.set_ylabel(r"$P / (E \bar h^3)$")
     axc.set_title("example P-V curves (dots: onset)", fontsize=10)
