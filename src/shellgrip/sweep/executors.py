@@ -294,12 +294,12 @@ def run_sweep(
         if not todo:
             return _report(store, definition, skipped, {}, False, t0, "none", 0)
         backend = _make_backend(workers, scheduler, client)
-        try:
+        name, nworkers = backend.name, backend.workers  # before close: a closed Client
+        try:                                             # cannot count its workers
             tally, interrupted = _drive(backend, store, todo, progress, log)
         finally:
             backend.close()
-        return _report(store, definition, skipped, tally, interrupted, t0, backend.name,
-                       backend.workers)
+        return _report(store, definition, skipped, tally, interrupted, t0, name, nworkers)
     finally:
         store.close()
 
