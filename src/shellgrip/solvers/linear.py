@@ -3,8 +3,8 @@
 
 The shell tangent is symmetric (dead loads) or nearly so (follower pressure on an open
 surface), so SuperLU runs with ``permc_spec='MMD_AT_PLUS_A'`` and ``SymmetricMode``, which
-keeps the fill of a symmetric factorisation; a small diagonal pivot threshold still
-allows pivoting on indefinite matrices (shifted buckling operators, post-buckling).
+keeps the fill of a symmetric factorisation; diagonal pivots are taken (threshold 0),
+with a retry under full threshold pivoting if the factorisation fails.
 """
 
 from __future__ import annotations
@@ -65,12 +65,18 @@ def factorize(K, backend: str = "superlu"):
                     raise
     elif backend != "superlu":
         raise ValueError(f"backend must be 'superlu', 'cholmod' or 'auto', got {backend!r}")
-    try:
-        lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
-                       options={"SymmetricMode": True})
-    except RuntimeError as exc:
-        raise SingularMatrixError(f"sparse LU failed: {exc}") from None
-    return lu.solve
+    # diagonal pivots first: with a threshold of 0.01 the fill grew 8x and the time 30x
+    # on a 4k-DOF dome tangent (the edge-angle rows scale differently from the
+    # displacement rows); fall back to threshold pivoting only if that fails
+    for thresh in (0.0, 1.0):
+        try:
+            lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=thresh,
+                           options={"SymmetricMode": True})
+        except RuntimeError as exc:
+            err = exc
+            continue
+        return lu.solve
+    raise SingularMatrixError(f"sparse LU failed: {err}")
 
 
 def solve(K, r, backend: str = "superlu") -> np.ndarray:
