@@ -65,6 +65,10 @@ class Deflate3DOptions:
             alpha = -0.05 the resulting step-to-step ringing of the pressure decays only by
             0.9 per step (measured on the coarse default design), at -1/3 by 0.5.
         rayleigh_beta: stiffness-proportional damping (s).
+        damping_tangent: ``"step_start"`` (default): the damping matrix beta K_t is frozen
+            at the start of each step, so the Newton matrix is exact; with ``"current"``
+            (K_t at the iterate, its u-derivative left out) Newton converged only linearly
+            (0.4-0.8 per iteration) in every snap of the design table and failed at dt_min.
         max_iterations: Newton iterations per increment.
         ds_initial, ds_max, ds_min: arc-length steps in |dVbar| units (static).
         dv_step: resampling step of M_DC (dVbar); dc_threshold, cf_threshold: SPEC 0.15, 0.10.
@@ -86,6 +90,7 @@ class Deflate3DOptions:
     alpha: float = -1.0 / 3.0
     rayleigh_beta: float = 0.01
     max_iterations: int = 15
+    damping_tangent: str = "step_start"
     ds_initial: float = 0.01
     ds_max: float = 0.02
     ds_min: float = 1e-5
@@ -487,7 +492,8 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
     f_scale = d.shell.E * d.hbar ** 3 * d.R ** 2
     dopt = DynamicsOptions(t_end=o.period, dt_initial=o.dt_initial, dt_min=o.dt_min,
                            dt_max=o.dt_max, alpha=o.alpha, rayleigh_beta=o.rayleigh_beta,
-                           rtol=o.rtol, atol=o.rtol * f_scale, max_iterations=o.max_iterations)
+                           rtol=o.rtol, atol=o.rtol * f_scale, max_iterations=o.max_iterations,
+                           damping_tangent=o.damping_tangent)
     u0 = np.zeros(model.n_free)
     log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)
     last = {"u": u0}

@@ -56,6 +56,10 @@ class DynamicsOptions:
     atol: float = 1e-12  # absolute residual floor (N)
     max_iterations: int = 15
     easy_iterations: int = 4  # grow dt after a step converging in at most this many
+    # "current": C = beta K_t(u) at the iterate (its u-derivative, beta dK/du v, is left out
+    # of the Newton matrix); "step_start": C = beta K_t(u_n), frozen over the step, so the
+    # Newton matrix is exact (quadratic convergence also at the velocities of a snap)
+    damping_tangent: str = "current"
     grow: float = 1.5
     cut: float = 0.25
 
@@ -67,6 +71,9 @@ class DynamicsOptions:
                              f"{self.dt_min}, {self.dt_initial}, {self.dt_max}")
         if self.rayleigh_beta < 0:
             raise ValueError(f"Rayleigh beta must be >= 0 s, got {self.rayleigh_beta}")
+        if self.damping_tangent not in ("current", "step_start"):
+            raise ValueError("damping_tangent must be 'current' or 'step_start', got "
+                             f"{self.damping_tangent!r}")
 
 
 @dataclass
@@ -124,6 +131,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     m = np.asarray(system.mass, dtype=float)
     free = np.setdiff1d(np.arange(n), system.fixed)
     alpha = o.alpha
+    frozen_damping = o.damping_tangent == "step_start"
     gamma = 0.5 - alpha
     beta_nm = 0.25 * (1.0 - alpha) ** 2
 
@@ -179,7 +187,8 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
             f1, K1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
             cforce1 = lam1 * dg1 if dg1 is not None else 0.0
             cforce_n = lam * dg_n if dg_n is not None else 0.0
-            damp1 = o.rayleigh_beta * (K1 @ v1)
+            Kd = K_n if frozen_damping else K1
+            damp1 = o.rayleigh_beta * (Kd @ v1)
             r = (m * a1 + (1 + alpha) * (damp1 + f1 - cforce1 - fe1)
                  - alpha * (damping_n + f_n - cforce_n - fe_n))
             r[system.fixed] = 0.0
@@ -193,7 +202,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                     break
             c_a = 1.0 / (beta_nm * dt * dt)
             c_v = gamma / (beta_nm * dt)
-            Keff = (sp.diags(m * c_a) + (1 + alpha) * ((1 + o.rayleigh_beta * c_v) * K1))
+            Keff = (sp.diags(m * c_a) + (1 + alpha) * (K1 + o.rayleigh_beta * c_v * Kd))
             if system.constraint is not None and d2g1 is not None:
                 Keff = Keff - (1 + alpha) * lam1 * _as_sparse(d2g1)
             Kff = _as_sparse(Keff).tocsc()[free][:, free]
@@ -225,7 +234,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
                 v1 = v + dt * ((1 - gamma) * a + gamma * a1)
                 f1, K1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
-                damp1 = o.rayleigh_beta * (K1 @ v1)
+                damp1 = o.rayleigh_beta * ((K_n if frozen_damping else K1) @ v1)
                 break
         if not converged:
             if dt <= o.dt_min * (1 + 1e-9):
