@@ -325,9 +325,12 @@ def _drive(backend, store: SweepStore, todo, progress, log):
             raise KeyboardInterrupt
         old_term = signal.signal(signal.SIGTERM, _term)
     interrupted = False
+    # cases that were in flight when a pool broke: which one crashed it cannot be known, so
+    # they are rerun one at a time, and only a crash while alone counts as an attempt
+    isolate = 0
     try:
-        window = 2 * backend.capacity
         while queue or inflight:
+            window = 1 if isolate > 0 else 2 * backend.capacity
             while queue and len(inflight) < window:
                 payload, attempt = queue.pop()
                 try:
@@ -340,16 +343,22 @@ def _drive(backend, store: SweepStore, todo, progress, log):
             if not inflight:  # the pool broke with nothing in flight
                 backend.restart()
                 continue
+            n_inflight = len(inflight)
             done = backend.wait(list(inflight), timeout=0.5)
             broken = False
             for fut in done:
                 payload, attempt = inflight.pop(fut)
+                if isolate > 0 and n_inflight == 1:
+                    isolate -= 1
                 try:
                     result = fut.result()
                 except Exception as exc:
-                    # the worker died (a crash counts as a failed attempt of every case
-                    # in flight in that pool: which one crashed it cannot be known)
-                    broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
+                    lost = isinstance(exc, cf.process.BrokenProcessPool)
+                    broken = broken or lost
+                    if lost and n_inflight > 1:  # ambiguous: rerun alone, no attempt spent
+                        queue.append((payload, attempt))
+                        isolate += 1
+                        continue
                     result = {"key": payload["key"], "status": "failed",
                               "error": f"worker lost: {type(exc).__name__}: {exc}"}
                 if result["status"] == "failed" and attempt < MAX_ATTEMPTS:
@@ -368,6 +377,7 @@ def _drive(backend, store: SweepStore, todo, progress, log):
                 for fut, (payload, attempt) in list(inflight.items()):
                     queue.append((payload, attempt))
                     inflight.pop(fut)
+                    isolate += 1
                 backend.restart()
     except KeyboardInterrupt:
         interrupted = True
