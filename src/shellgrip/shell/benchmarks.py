@@ -194,7 +194,7 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (pinched_cylinder_case, dict(n=48)),
             (cantilever_case, dict(nx=32, ny=4, steps=8)),
             (sze_hemisphere_case, dict(n=24, steps=10)),
-        ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=64))
+        ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=96))
              for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
     out = []
     for func, kw in jobs:
