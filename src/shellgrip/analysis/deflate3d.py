@@ -261,8 +261,10 @@ class _Writer:
     def equator(self, ref, eq_list, dv_list):
         if self.out is None:
             return
-        np.savez(self.out / "equator.npz", reference=ref, positions=np.array(eq_list),
-                 dVbar=np.array(dv_list))
+        # write then rename, so a reader never sees a half-written archive
+        tmp = self.out / "equator.tmp.npz"
+        np.savez(tmp, reference=ref, positions=np.array(eq_list), dVbar=np.array(dv_list))
+        tmp.replace(self.out / "equator.npz")
 
     def close(self):
         if self.out is not None:
