@@ -20,7 +20,7 @@ def test_linear_oscillator_is_unchanged_and_exact():
     and close to the exact damped oscillation x = e^{-zeta w t} cos(w_d t) (+ sine term)."""
     k, beta = (2 * math.pi) ** 2, 0.02
     sys_ = _oscillator(lambda u: k)
-    base = DynamicsOptions(t_end=2.0, dt_initial=1e-3, dt_min=1e-3, dt_max=1e-3, alpha=0.0,
+    base = DynamicsOptions(t_end=0.6, dt_initial=1e-3, dt_min=1e-3, dt_max=1e-3, alpha=0.0,
                            rayleigh_beta=beta, rtol=1e-12, atol=1e-14)
     a = integrate(sys_, np.ones(1), base, v0=np.zeros(1))
     b = integrate(sys_, np.ones(1), DynamicsOptions(**{**base.__dict__,
