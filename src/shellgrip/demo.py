@@ -8,7 +8,6 @@ partial demo still leaves its figures on disk.
 from __future__ import annotations
 
 import json
-import math
 import time
 import traceback
 from collections.abc import Callable
@@ -181,6 +180,8 @@ STEPS: list[tuple[str, Callable[[Path], dict]]] = [
 
 def run_demo(out_dir="shellgrip-demo", only: list[str] | None = None, log=print) -> dict:
     """Run every demo step, write ``summary.json`` into ``out_dir`` and return it."""
+    from shellgrip.jsonable import to_jsonable
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary: dict = {"out_dir": str(out.resolve()), "steps": {}}
@@ -203,15 +204,6 @@ def run_demo(out_dir="shellgrip-demo", only: list[str] | None = None, log=print)
     summary["elapsed_s"] = round(time.perf_counter() - t_all, 3)
     summary["ok"] = all(s["status"] == "ok" for s in summary["steps"].values())
 
-    def clean(o):
-        if isinstance(o, float) and not math.isfinite(o):
-            return None
-        if isinstance(o, dict):
-            return {k: clean(v) for k, v in o.items()}
-        if isinstance(o, list):
-            return [clean(v) for v in o]
-        return o
-
-    summary = clean(summary)
+    summary = to_jsonable(summary)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from shellgrip import theory
+from shellgrip.jsonable import to_jsonable
 
 SOLVERS = ("axisym", "shell")
 LOADS = ("follower", "dead")
@@ -86,18 +87,7 @@ class BucklingResult:
 
 
 def _plain(o):
-    """JSON-ready copy: numpy to lists, non-finite floats to None, keys to str."""
-    if isinstance(o, dict):
-        return {str(k): _plain(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_plain(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _plain(o.tolist())
-    if isinstance(o, np.generic):
-        return _plain(o.item())
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
+    return to_jsonable(o)
 
 
 def _parse_harmonics(harmonics) -> list[int]:

@@ -14,12 +14,13 @@ contact_gap_m), ``state.npz`` (for ``resume``) and, at the end, ``deflate.json``
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from shellgrip.jsonable import to_jsonable
 
 SOLVERS = ("axisym", "shell")
 
@@ -77,17 +78,7 @@ class DeflationResult:
 
 
 def _plain(o):
-    if isinstance(o, dict):
-        return {str(k): _plain(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_plain(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _plain(o.tolist())
-    if isinstance(o, np.generic):
-        return _plain(o.item())
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
+    return to_jsonable(o)
 
 
 def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,

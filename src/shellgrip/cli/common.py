@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 import sys
 
-import numpy as np
 import typer
 
+from shellgrip.jsonable import to_jsonable
 from shellgrip.units import UnitError, parse_quantity
 
 
@@ -21,25 +20,9 @@ def quantity(text: str, kind: str, default_unit: str | None = None, option: str 
         raise typer.BadParameter(str(exc), param_hint=option or None) from None
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if hasattr(obj, "__fspath__"):
-        return str(obj)
-    return obj
-
-
 def emit_json(obj: dict) -> None:
     """Print exactly one JSON object on stdout (NaN/inf become null)."""
-    sys.stdout.write(json.dumps(_jsonable(obj), indent=2) + "\n")
+    sys.stdout.write(json.dumps(to_jsonable(obj), indent=2) + "\n")
     sys.stdout.flush()
 
 
