@@ -181,3 +181,11 @@ def test_classification_margin():
     assert classification_margin(0.3, 0.0) == pytest.approx(1.0)  # (0.3-0.15)/0.15
     assert classification_margin(0.0, 0.2) == pytest.approx(1.0)  # min(1, 1)
     assert classification_margin(0.12, 0.09) == pytest.approx(0.1)  # min(0.2, 0.1)
+
+
+def test_advancing_readings_keeps_first_arrivals():
+    from shellgrip.analysis.regimes import advancing_readings
+
+    # hand answer: the dip back (1.5, 1.8) and the repeated 2.5 are not new ground
+    keep = advancing_readings([0, 1, 2, 1.5, 1.8, 2.5, 2.5, 3.0])
+    assert keep.tolist() == [True, True, True, False, False, True, False, True]

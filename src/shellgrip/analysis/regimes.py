@@ -61,6 +61,22 @@ def _curve_arrays(dVbar, P) -> tuple[np.ndarray, np.ndarray]:
     return v, p
 
 
+def advancing_readings(progress) -> np.ndarray:
+    """(N,) mask of the readings whose ``progress`` exceeds every earlier reading's.
+
+    The volume-controlled branch of a path that may step back (an arc-length path through
+    a snap-back): the first arrival at each stroke, what a syringe-driven experiment sees.
+    """
+    progress = np.asarray(progress, dtype=float)
+    if progress.size == 0:
+        return np.zeros(0, dtype=bool)
+    running = np.maximum.accumulate(progress)
+    keep = np.empty(progress.size, dtype=bool)
+    keep[0] = True
+    keep[1:] = progress[1:] > running[:-1]
+    return keep
+
+
 def resample_uniform(dVbar, P, step: float = DV_STEP) -> tuple[np.ndarray, np.ndarray]:
     """The P-V curve at uniform volume steps, starting at its first reading.
 
@@ -85,12 +101,7 @@ def resample_uniform(dVbar, P, step: float = DV_STEP) -> tuple[np.ndarray, np.nd
     v, p = _curve_arrays(dVbar, P)
     direction = 1.0 if v[-1] >= v[0] else -1.0
     progress = direction * (v - v[0])
-    keep = np.zeros(v.size, dtype=bool)
-    best = -np.inf
-    for i, s in enumerate(progress):
-        if s > best:
-            keep[i] = True
-            best = s
+    keep = advancing_readings(progress)
     s_keep, p_keep = progress[keep], p[keep]
     if s_keep[-1] <= 0:
         raise ValueError("the P-V curve does not advance in volume: cannot resample it")

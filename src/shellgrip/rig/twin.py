@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
+from shellgrip.analysis.regimes import advancing_readings
 from shellgrip.rig.compressibility import P_ATM
 
 
@@ -104,12 +105,7 @@ class CavityPV:
         P = np.asarray(P, dtype=float)
         if dV.size and np.nanmean(dV) < 0:
             dV = -dV
-        keep = np.zeros(dV.size, dtype=bool)
-        best = -np.inf
-        for i, v in enumerate(dV):
-            if v > best:
-                keep[i] = True
-                best = v
+        keep = advancing_readings(dV)
         return cls(dV[keep], P[keep], V0, source)
 
     @classmethod
