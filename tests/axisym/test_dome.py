@@ -51,7 +51,9 @@ def test_follower_n2_lowest_cubic_trend_and_ring_ratio():
         pcs.append(min(loads))
     slope = np.polyfit(np.log(hbars), np.log(pcs), 1)[0]
     assert abs(slope - 3.0) < 0.15  # issue 3: near-cubic law, slope 3 +- 0.15
-    # the shell is stiffer than the ring analogy (VERIFICATION.md #3: ~1.6x)
+    # the shell is stiffer than the ring analogy (VERIFICATION.md #3b note: ~1.6x, since
+    # #3b's 0.5136 / #3's 0.3332 = 1.54 at hbar 0.05); the issue says report, not force,
+    # so this is a band around that independent ratio
     ring = theory.dome_ring_analogy_pressure(Dome().E, 0.4998, hbars[1], math.pi / 2)
     assert 1.3 < pcs[1] / ring < 2.0
 

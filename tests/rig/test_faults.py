@@ -75,6 +75,8 @@ def test_sensor_cable_pulled_mid_trial_stops_pump_and_arm(make_trial):
     tr = read_trial(res.path)
     fault = res.ground_truth["faults_injected"][0]
     assert fault["fault"] == "sensor_dead"
+    # the trial ran until the fault (so > 1.5 s of data at the 3 s fault) and the CSV ends
+    # within the sensor's 0.3 s silence timeout after it: nothing recorded past the loss
     assert 1.5 < tr.t[-1] <= fault["t_s"] + 0.3
     # the pump was stopped well before its 12 mL target
     assert tr.extra["syringe_dV_mL"][-1] < 12.0

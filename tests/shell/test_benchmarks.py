@@ -14,6 +14,8 @@ def test_plate_bending_converges_at_second_order():
     e8 = b.plate_case(8).error
     e16 = b.plate_case(16).error
     assert abs(e16) < 0.02
+    # a constant-strain / constant-curvature triangle converges at O(h^2) in displacement;
+    # the band 2 +- ~0.5 allows the pre-asymptotic 8 -> 16 step
     rate = math.log2(abs(e8) / abs(e16))
     assert 1.6 < rate < 2.6
 
