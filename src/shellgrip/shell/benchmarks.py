@@ -248,7 +248,8 @@ SZE_HEMISPHERE_REF = {"outward": 4.067, "inward": 8.178}
 
 
 def sze_hemisphere_case(n: int = 16, steps: int = 10, p_max_full: float = 400.0,
-                        tolerance: float = 0.02) -> list[BenchmarkResult]:
+                        tolerance: float = 0.02, pattern: str = "alternating",
+                        ) -> list[BenchmarkResult]:
     """Large-deflection version of #5 (quarter model): each of the two quarter-model
     point loads is p_max_full / 2 (a load on a symmetry plane is halved; VERIFICATION.md
     marks the load convention [confirm]).  Load control in ``steps`` equal steps."""
@@ -257,7 +258,7 @@ def sze_hemisphere_case(n: int = 16, steps: int = 10, p_max_full: float = 400.0,
     t0 = time.perf_counter()
     R, t, E, nu = 10.0, 0.04, 6.825e7, 0.3
     mesh = sphere_patch_mesh(R, math.radians(18.0), math.pi / 2, 0.0, math.pi / 2, n, n,
-                             "alternating")
+                             pattern)
     s = mesh.node_sets
     top = s["u0"][0]
     sup = Supports(fixed=(([top], (2,)),), symmetry=((s["v0"], 1), (s["v1"], 0)))
@@ -268,7 +269,7 @@ def sze_hemisphere_case(n: int = 16, steps: int = 10, p_max_full: float = 400.0,
     path = solve_load_steps(model, f, np.linspace(1.0 / steps, 1.0, steps))
     u = model.displacements(path[-1][1])
     dt = time.perf_counter() - t0
-    txt = f"{n}x{n} quarter, {steps} load steps"
+    txt = f"{n}x{n} quarter ({pattern}), {steps} load steps"
     return [
         BenchmarkResult("#9 Sze hemisphere, outward point", SZE_HEMISPHERE_REF["outward"],
                         float(u[a, 0]), tolerance, txt, mesh.n_points, len(model.free), dt),

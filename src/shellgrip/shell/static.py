@@ -1,6 +1,10 @@
-"""Static solutions of a :class:`~shellgrip.shell.model.ShellModel`."""
+"""Static solutions of a :class:`~shellgrip.shell.model.ShellModel`: linear, load control
+(:func:`solve_load_steps`) and arc-length continuation through limit points
+(:func:`solve_arc_length`, Crisfield's method in :func:`arc_length_crisfield`)."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -79,3 +83,323 @@ def solve_load_steps(model, f_ref, factors, d0=None, rtol: float = 1e-7, max_ite
             log(f"load factor {lam:.4g}: {res.iterations} Newton iterations, "
                 f"|r| = {res.residual_norms[-1]:.2e}")
     return out
+
+
+# --------------------------------------------------------------------------- arc length
+@dataclass(frozen=True)
+class ArcLengthOptions:
+    """Options of :func:`arc_length_crisfield` and :func:`solve_arc_length`.
+
+    Attributes:
+        dlam0: load-factor increment of the first step (sets the first arc length).
+        ds_max: largest arc length, as a multiple of the first one.
+        ds_min: smallest arc length (cut-back limit), as a fraction of the first one.
+        max_steps: continuation steps at most.
+        rtol: equilibrium tolerance ||r|| <= rtol ||f|| max(|lam|, 0.01 |lam_end|).
+        step_tol: also converged when the weighted correction ||dx|| <= step_tol
+            (absolute, units of the weighted DOFs; None: residual test only).
+        max_iter: corrector iterations per step before a cut-back.
+        target_iter: desired corrector iterations; the next arc length is scaled by
+            sqrt(target_iter / iterations), clipped to [0.5, 2] (Crisfield's rule).
+        psi: weight of the load term in the arc length (0: the cylindrical arc length,
+            the robust choice for snap-through; 1: the spherical one).
+    """
+
+    dlam0: float = 0.05
+    ds_max: float = 8.0
+    ds_min: float = 1e-4
+    max_steps: int = 400
+    rtol: float = 1e-7
+    step_tol: float | None = None
+    max_iter: int = 15
+    target_iter: int = 5
+    psi: float = 0.0
+
+
+@dataclass(frozen=True)
+class ArcLengthPath:
+    """Equilibrium path traced by arc-length continuation.
+
+    Attributes:
+        lams: (m,) load factors of the converged points (the start point included).
+        states: (m, n) the unknown vector at each point (for a shell: full (ndof,) DOF
+            vectors in m and rad).
+        ds: (m,) arc length of the step that reached each point (0 for the start).
+        iterations: (m,) corrector iterations of each step.
+        residuals: m tuples, the residual norms of each step's corrector iterations.
+        cutbacks: total number of step halvings.
+        limit_points: load factors at the local maxima of lam along the path (limit
+            points, where load control would snap), from a parabola through the three
+            points around each maximum.
+        completed: whether lam_end was reached (the last point is then exactly on it).
+        message: why the run stopped.
+    """
+
+    lams: np.ndarray
+    states: np.ndarray
+    ds: np.ndarray
+    iterations: np.ndarray
+    residuals: tuple
+    cutbacks: int
+    limit_points: tuple
+    completed: bool
+    message: str
+
+
+def _limit_points(lams) -> tuple:
+    out = []
+    for i in range(1, len(lams) - 1):
+        a, b, c = lams[i - 1], lams[i], lams[i + 1]
+        if b > a and b >= c:
+            # vertex of the parabola through (-1, a), (0, b), (1, c) in step units
+            den = a - 2 * b + c
+            out.append(float(b - (c - a) ** 2 / (8 * den)) if den < 0 else float(b))
+    return tuple(out)
+
+
+def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float = 0.0,
+                         weights=None, options: ArcLengthOptions | None = None,
+                         log=None, callback=None, store=None) -> ArcLengthPath:
+    """Trace residual(x) = lam f through limit points by Crisfield's arc-length method.
+
+    Equations: R(x, lam) = residual(x) - lam f = 0 plus the arc-length constraint of each
+    step, ||x - x_n||_W^2 + psi^2 (lam - lam_n)^2 ||f||^2 = ds^2 (W = diag(weights)).
+    Each corrector iteration factorises the tangent once and solves for two right-hand
+    sides (block elimination, Crisfield 1981): dx = dx_r + dlam dx_f with K dx_r = -R,
+    K dx_f = f, dlam the root of the quadratic constraint that keeps the increment
+    closest in direction to the previous one.  The predictor follows the tangent, with
+    the sign of the previous increment (so the path is followed through a limit point,
+    where det K changes sign).  A step that does not converge in ``max_iter``
+    iterations, or whose quadratic has no real root, or that hits a non-finite residual
+    is halved (cut-back); the next arc length grows or shrinks with the iteration count.
+
+    Args:
+        residual: x (n,) -> (n,) internal force minus fixed loads.
+        factor: x (n,) -> solve, a function rhs (n,) -> K(x)^-1 rhs.
+        f: (n,) reference load (the load is lam f).
+        x0: (n,) converged state at ``lam0``.
+        lam_end: stop at this load factor (the last point is put on it by a Newton
+            solve at fixed lam from the point before: assumes no limit point between).
+        weights: (n,) non-negative weights of x in the arc length (default 1).
+        log: callable(str): one line per step (load, arc length, iterations, residual).
+        callback: f(x, lam, step) at each converged point; return True to stop.
+        store: g(x) -> array kept per point instead of the whole x (default: x).
+
+    Returns an :class:`ArcLengthPath`; it does not raise on a stall but stops with
+    ``completed=False`` and a message naming the load factor, the residual history of
+    the last attempt and the option to change, keeping every point computed.
+    """
+    opt = options or ArcLengthOptions()
+    f = np.asarray(f, float)
+    x = np.array(x0, float)
+    n = x.size
+    w = np.ones(n) if weights is None else np.asarray(weights, float)
+    lam = float(lam0)
+    fnorm = max(float(np.linalg.norm(f)), 1e-300)
+    psi2F2 = opt.psi**2 * fnorm**2
+    keep = store or (lambda v: np.array(v, copy=True))
+    sgn_end = 1.0 if lam_end >= lam0 else -1.0
+
+    def wdot(a, b):
+        return float(np.dot(w * a, b))
+
+    def tol(lm):
+        return opt.rtol * fnorm * max(abs(lm), 0.01 * abs(lam_end))
+
+    solve0 = factor(x)
+    dxf = solve0(f)
+    ds0 = abs(opt.dlam0) * np.sqrt(wdot(dxf, dxf) + psi2F2)
+    if not np.isfinite(ds0) or ds0 <= 0:
+        raise ValueError("arc_length_crisfield: the reference load produces no weighted "
+                         "displacement (check f and weights)")
+    ds = ds0
+    lams, states, dss, its, hists = [lam], [keep(x)], [0.0], [0], [()]
+    prev_dx, prev_dl = None, None
+    cutbacks = 0
+    message = f"max_steps = {opt.max_steps} reached at lam = {lam:.6g}"
+    completed = False
+    last_hist: list = []
+    for step in range(1, opt.max_steps + 1):
+        accepted = False
+        while ds >= opt.ds_min * ds0:
+            # predictor along the tangent K^-1 f at the current point
+            a0 = np.sqrt(wdot(dxf, dxf) + psi2F2)
+            dl = ds / a0
+            if prev_dx is None:
+                dl *= sgn_end
+            elif wdot(prev_dx, dxf) + psi2F2 * prev_dl < 0:
+                dl = -dl
+            Dx, Dl = dl * dxf, dl
+            ref_dx = Dx.copy()
+            hist = []
+            last_duf = None
+            ok = False
+            for it in range(opt.max_iter + 1):
+                try:
+                    r = np.asarray(residual(x + Dx), float) - (lam + Dl) * f
+                except (FloatingPointError, ValueError):
+                    break
+                rn = float(np.linalg.norm(r))
+                hist.append(rn)
+                if not np.isfinite(rn):
+                    break
+                if rn <= tol(lam + Dl):
+                    ok = True
+                    break
+                if it == opt.max_iter:
+                    break
+                try:
+                    sol = factor(x + Dx)
+                    du_r = -sol(r)
+                    du_f = sol(f)
+                except (ValueError, RuntimeError, np.linalg.LinAlgError):
+                    break
+                if not (np.all(np.isfinite(du_r)) and np.all(np.isfinite(du_f))):
+                    break
+                last_duf = du_f
+                y = Dx + du_r
+                qa = wdot(du_f, du_f) + psi2F2
+                qb = 2.0 * (wdot(y, du_f) + psi2F2 * Dl)
+                qc = wdot(y, y) + psi2F2 * Dl**2 - ds**2
+                disc = qb * qb - 4.0 * qa * qc
+                if disc < 0:
+                    break
+                roots = ((-qb + np.sqrt(disc)) / (2 * qa), (-qb - np.sqrt(disc)) / (2 * qa))
+                # the root whose increment stays closest to the previous one (no reversal)
+                cand = [(wdot(y + rt * du_f, ref_dx) + psi2F2 * (Dl + rt) * Dl, rt)
+                        for rt in roots]
+                dlam = max(cand)[1]
+                corr = du_r + dlam * du_f
+                Dx = Dx + corr
+                Dl = Dl + dlam
+                ref_dx = Dx
+                if opt.step_tol is not None and np.sqrt(wdot(corr, corr)) <= opt.step_tol:
+                    r = np.asarray(residual(x + Dx), float) - (lam + Dl) * f
+                    hist.append(float(np.linalg.norm(r)))
+                    ok = bool(np.isfinite(hist[-1]))
+                    break
+            last_hist = hist
+            if ok:
+                accepted = True
+                break
+            ds *= 0.5
+            cutbacks += 1
+            if log is not None:
+                log(f"arc-length step {step}: no convergence from lam = {lam:.6g} "
+                    f"(residuals {[f'{v:.2e}' for v in hist]}), halving ds to {ds:.3g}")
+        if not accepted:
+            message = (f"arc length fell below ds_min = {opt.ds_min:g} x the first step at "
+                       f"lam = {lam:.6g}; last residual history "
+                       f"{[f'{v:.2e}' for v in last_hist]}; try a smaller dlam0, a larger "
+                       "max_iter or a smaller ds_min")
+            break
+        x_old, lam_old = x, lam
+        x, lam = x + Dx, lam + Dl
+        prev_dx, prev_dl = Dx, Dl
+        iters = len(hist) - 1
+        if log is not None:
+            log(f"arc-length step {step}: lam = {lam:.6g}, ds = {ds:.3g}, {iters} "
+                f"iterations, |r| = {hist[-1]:.2e}")
+        if sgn_end * (lam - lam_end) >= 0:
+            # put the last point on lam_end: Newton at fixed load from the interpolant
+            s = (lam_end - lam_old) / (lam - lam_old)
+            xe = x_old + s * (x - x_old)
+            eh = []
+            for _ in range(opt.max_iter):
+                r = np.asarray(residual(xe), float) - lam_end * f
+                eh.append(float(np.linalg.norm(r)))
+                if eh[-1] <= tol(lam_end):
+                    break
+                xe = xe - factor(xe)(r)
+            if eh[-1] <= tol(lam_end):
+                x, lam, hist = xe, float(lam_end), eh
+                completed = True
+                message = "reached lam_end"
+            else:
+                message = (f"passed lam_end but the fixed-load correction onto it did not "
+                           f"converge (residuals {[f'{v:.2e}' for v in eh]})")
+        lams.append(lam)
+        states.append(keep(x))
+        dss.append(ds)
+        its.append(iters)
+        hists.append(tuple(hist))
+        if completed or (callback is not None and callback(x, lam, step)):
+            if not completed:
+                message = "stopped by callback"
+            break
+        # the next predictor: the tangent of the last corrector iteration (one
+        # factorisation saved per step), or a fresh one after an exact predictor
+        dxf = last_duf if (last_duf is not None and not completed) else factor(x)(f)
+        ds = min(opt.ds_max * ds0,
+                 ds * float(np.clip(np.sqrt(opt.target_iter / max(iters, 1)), 0.5, 2.0)))
+    lam_arr = np.array(lams)
+    return ArcLengthPath(lam_arr, np.array(states), np.array(dss), np.array(its),
+                         tuple(hists), cutbacks, _limit_points(lam_arr), completed, message)
+
+
+def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
+                     options: ArcLengthOptions | None = None, log=None,
+                     callback=None) -> ArcLengthPath:
+    """Geometrically nonlinear equilibrium path of a shell under a proportional dead load
+    lam f_ref, traced through limit points (snap-through, snap-back) by
+    :func:`arc_length_crisfield` from d0 (default: the reference state, lam = 0).
+
+    The arc length measures vertex displacements only (m); the edge-angle DOFs (rad) get
+    weight 0, so the two units are not mixed.  Each corrector iteration assembles the
+    tangent once and factorises it with SuperLU (diagonal pivots; threshold pivoting when
+    the solve is not accurate, as can happen on the unstable branch past a limit point).
+
+    Args:
+        model: the :class:`~shellgrip.shell.model.ShellModel`.
+        f_ref: (ndof,) reference load (N).
+        lam_end: final load factor.
+        d0: (ndof,) starting DOF vector, in equilibrium at lam = 0 (default zeros).
+        log: callable(str) for one progress line per step.
+
+    Returns an :class:`ArcLengthPath` whose ``states`` are full (ndof,) DOF vectors.
+    """
+    from shellgrip.solvers.linear import single_threaded_blas
+
+    opt = options or ArcLengthOptions()
+    free = model.free
+    f = np.asarray(f_ref, float)[free]
+    x0 = np.zeros(len(free)) if d0 is None else np.asarray(d0, float)[free]
+    w = np.zeros(model.ndof)
+    w[: 3 * model.n_points] = 1.0
+    w = w[free]
+
+    def residual(x):
+        return model.gradient(model.expand(x))[free]
+
+    def factor(x):
+        return _accurate_factor(model.hessian(model.expand(x)))
+
+    with single_threaded_blas():
+        return arc_length_crisfield(residual, factor, f, x0, lam_end, weights=w,
+                                    options=opt, log=log, store=model.expand,
+                                    callback=(None if callback is None else
+                                              (lambda x, lm, s: callback(model.expand(x),
+                                                                         lm, s))))
+
+
+def _accurate_factor(K):
+    """SuperLU solve with diagonal pivots, checked: when a solve's relative residual
+    exceeds 1e-8 (a tiny pivot on an indefinite tangent), refactorise with threshold
+    pivoting and use that from then on."""
+    import scipy.sparse.linalg as spla
+
+    from shellgrip.solvers.linear import factorize
+
+    state = {"solve": factorize(K), "robust": False}
+
+    def solve_(b):
+        x = state["solve"](b)
+        bn = max(float(np.linalg.norm(b)), 1e-300)
+        if not state["robust"] and (not np.all(np.isfinite(x))
+                                    or np.linalg.norm(K @ x - b) > 1e-8 * bn):
+            lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=1.0)
+            state["solve"], state["robust"] = lu.solve, True
+            x = lu.solve(b)
+        return x
+
+    return solve_
