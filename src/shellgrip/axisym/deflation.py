@@ -19,10 +19,22 @@ volume constraint does not act on n >= 1: a cos(n phi) perturbation leaves the v
 unchanged to first order.)  The first local maximum of P along the path is reported as
 the first axisymmetric limit point (under pressure control the gripper would snap there).
 
-Film-shell contact: the gap between the film and the shell mid-surfaces minus half their
-thicknesses is monitored (:func:`contact_gap`) and the first volume with a non-positive
-gap is reported.  Contact is detected, not enforced: past that volume the axisymmetric
-path lets the film pass through the shell (a known limitation).
+Film-shell contact (:mod:`shellgrip.axisym.contact`): frictionless penalty contact
+between the film's meridian and the inside of the shell's, mid-surfaces kept (h + t) / 2
+apart, as a term of the energy (its gradient and Hessian enter the residual and Newton's
+tangent, so the tangent stays consistent).  The CSV reports the smallest signed gap
+(``contact_gap_m``, negative = overlap; with contact on, the residual penetration of the
+penalty) and the total normal contact force (``contact_force_N``); ``contact_start`` is
+the first path point with a non-positive gap.  ``DeflationOptions(contact=False)`` lets
+the film pass through the shell (the gap is still monitored).
+
+Contact in the bifurcation checks (an approximation, named): the harmonic n >= 1 second
+variations Q_n + P H_V,n leave the penalty out.  The film's support by the shell is
+unilateral, and a cos(n phi) mode pushes the film into the shell on half the
+circumference and lifts it off on the other half, so its linearised (bilateral) stiffness
+would overstate the support; without it, a check past contact start is the stability of
+the contact pair with a free film and is conservative where contact stiffens the mode.
+Checks past ``contact_start`` are reported as computed.
 """
 
 from __future__ import annotations
@@ -36,13 +48,15 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 
+from shellgrip.axisym.contact import FilmShellContact
 from shellgrip.axisym.mesh import gripper_mesh
 from shellgrip.axisym.model import AxisymModel, cholesky_banded
 from shellgrip.solvers.continuation import bordered_matrix
 from shellgrip.solvers.newton import NewtonOptions, newton
 
 CSV_FIELDS = ("step", "dVbar", "P_Pa", "P_norm", "strain_energy_J", "iterations",
-              "unstable_n", "equator_dr_m", "film_centre_dz_m", "contact_gap_m")
+              "unstable_n", "equator_dr_m", "film_centre_dz_m", "contact_gap_m",
+              "contact_force_N")
 
 
 @dataclass(frozen=True)
@@ -57,6 +71,11 @@ class DeflationOptions:
         check_bifurcation: run the harmonic checks.
         bisections: bisection steps locating the first bifurcation (step_max / 2^7 ~ 2e-4).
         stop_at_bifurcation: stop the path at the first bifurcation.
+        contact: enforce frictionless film-shell contact (penalty); False lets the film pass
+            through the shell.
+        contact_factor: the penalty stiffness as a multiple of the through-thickness
+            stiffness of the two half layers in series
+            (:func:`shellgrip.axisym.contact.penalty_stiffness`).
     """
 
     to: float = 0.84
@@ -69,12 +88,16 @@ class DeflationOptions:
     check_bifurcation: bool = True
     bisections: int = 7
     stop_at_bifurcation: bool = False
+    contact: bool = True
+    contact_factor: float = 10.0
 
     def __post_init__(self):
         if not 0 < self.to < 1:
             raise ValueError(f"to (the stroke |dVbar|) must lie in (0, 1), got {self.to!r}")
         if any(int(n) < 1 for n in self.harmonics):
             raise ValueError(f"bifurcation harmonics must be >= 1, got {self.harmonics!r}")
+        if not self.contact_factor > 0:
+            raise ValueError(f"contact_factor must be > 0, got {self.contact_factor!r}")
         if not 0 < self.step_min <= self.step <= self.step_max:
             raise ValueError("need 0 < step_min <= step <= step_max, got "
                              f"{self.step_min}, {self.step}, {self.step_max}")
@@ -88,6 +111,7 @@ class GripperPath:
         self.opt = options
         self.mesh = gripper_mesh(design, options.shell_elements, options.film_elements)
         self.model = AxisymModel(self.mesh)
+        self.contact = FilmShellContact(self.model, factor=options.contact_factor)
         self.V0 = design.cavity_volume
         self.E = design.shell.E
         self.Pscale = self.E * design.hbar**3
@@ -106,6 +130,9 @@ class GripperPath:
         key = q.tobytes()
         if self._cache is None or self._cache[0] != key:
             E, gU, K = self.model.energy_derivatives(q)
+            if self.opt.contact:
+                Ec, gc, Kc = self.contact.derivatives(q)
+                E, gU, K = E + Ec, gU + gc, K + Kc
             V, gV, HV = self.model.volume_derivatives(q)
             self._cache = (key, (E, gU, K, V, gV, HV))
         return self._cache[1]
@@ -143,16 +170,24 @@ class GripperPath:
         return bad
 
     def observables(self, q):
-        """Equator radial displacement (m), film-centre axial displacement (m), contact gap."""
+        """Equator radial displacement (m), film-centre axial displacement (m), the smallest
+        signed film-shell gap (m) and the total contact force (N, 0 with contact off)."""
         qn = self.model.node_values(q)
         offs = self.mesh.node_offsets()
         equator = qn[offs[1] - 1, 0]
         centre = qn[offs[2] - 1, 1]
-        return float(equator), float(centre), contact_gap(self.model, q)
+        gaps = self.contact.gaps(q)
+        force = (float(np.sum(self.contact.w * self.contact.k * np.maximum(-gaps, 0.0)))
+                 if self.opt.contact else 0.0)
+        return float(equator), float(centre), float(gaps.min()), force
 
 
 def contact_gap(model: AxisymModel, q) -> float:
     """Smallest distance between film and shell mid-surface meridians minus (h + t) / 2 (m).
+
+    A quick polyline estimate (kept for callers; the deflation reports the signed gap of
+    :class:`shellgrip.axisym.contact.FilmShellContact`, which agrees with it to about 1e-3 t
+    where the film overlaps the shell away from the joint).
 
     Evaluated on the meridian Gauss points of the film against the shell's Gauss-point
     polyline, excluding the region within two film thicknesses of the joint (where the two
@@ -191,10 +226,11 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
 
     Returns:
         dict with arrays ``dVbar``, ``P_Pa``, ``P_norm``, ``equator_dr_m``,
-        ``contact_gap_m``; events ``first_bifurcation`` ({dVbar, P_Pa, P_norm, n} or
-        None), ``bifurcations`` (the first loss of stability of every harmonic, in the
-        order met, located to the volume step), ``first_limit_point`` ({dVbar, P_Pa, P_norm}
-        or None), ``contact_start``
+        ``contact_gap_m``, ``contact_force_N``; ``contact`` ({enforced,
+        stiffness_Pa_per_m, points, largest_penetration_m}); events
+        ``first_bifurcation`` ({dVbar, P_Pa, P_norm, n} or None), ``bifurcations`` (the
+        first loss of stability of every harmonic, in the order met, located to the volume
+        step), ``first_limit_point`` ({dVbar, P_Pa, P_norm} or None), ``contact_start``
         ({dVbar, P_Pa} or None); ``completed``, ``message``, ``mesh``, ``V0_m3``,
         ``timings_s``.
     """
@@ -220,8 +256,8 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
                 y, target, step_no = st["y"], float(st["target"]), int(st["step"])
                 with open(csv_path, newline="") as f:
                     rows = [r for r in csv.DictReader(f) if int(r["step"]) <= step_no]
-                rows = [{k: (float(v) if k not in ("unstable_n",) else v) for k, v in r.items()}
-                        for r in rows]
+                rows = [{k: (float(v) if k not in ("unstable_n",) else v) for k, v in r.items()
+                         if k in CSV_FIELDS and v not in (None, "")} for r in rows]
         fh = open(csv_path, "w", newline="")
         writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
         writer.writeheader()
@@ -233,11 +269,11 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
         nonlocal step_no
         q, P = path.split(y)
         E = path.model.energy_derivatives(q, hessian=False)[0]
-        eq, cz, gap = path.observables(q)
+        eq, cz, gap, fc = path.observables(q)
         row = {"step": step_no, "dVbar": -target, "P_Pa": P, "P_norm": P / path.Pscale,
                "strain_energy_J": E, "iterations": iters,
                "unstable_n": " ".join(str(k) for k in unstable), "equator_dr_m": eq,
-               "film_centre_dz_m": cz, "contact_gap_m": gap}
+               "film_centre_dz_m": cz, "contact_gap_m": gap, "contact_force_N": fc}
         rows.append(row)
         if writer is not None:
             writer.writerow(row)
@@ -324,6 +360,11 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
         "equator_dr_m": np.array([r["equator_dr_m"] for r in rows]),
         "film_centre_dz_m": np.array([r["film_centre_dz_m"] for r in rows]),
         "contact_gap_m": gaps,
+        "contact_force_N": np.array([float(r.get("contact_force_N", 0.0)) for r in rows]),
+        "contact": {"enforced": bool(opt.contact), "stiffness_Pa_per_m": path.contact.k,
+                    "points": path.contact.n_points,
+                    "largest_penetration_m": float(max(0.0, -np.min(gaps)))
+                    if opt.contact and len(gaps) else None},
         "first_bifurcation": bifurcation, "first_limit_point": limit,
         "bifurcations": [crossings[k] for k in sorted(crossings, key=lambda k: (
             -crossings[k]["dVbar"], k))],
