@@ -42,23 +42,14 @@ def _cross(a, b):
          a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
-def fundamental_forms(x6, th3, slot):
-    """First and second fundamental forms (2, 2) of one element and its area.
-
-    Args:
-        x6: (6, 3) coordinates of v0, v1, v2, o0, o1, o2 (m).
-        th3: (3,) edge angles (rad).
-        slot: dict of per-edge data: ``interior`` (3,) bool, ``c`` (3,), ``sigma`` (3,),
-            ``M`` (3, 3, 3) and ``v`` (3, 3): the normal across a boundary edge is
-            ``M @ n + v``.
-    """
+def _edges_and_tilts(x6, th3, slot):
+    """Face quantities and the three edge tilts phi (rad) of one element (see
+    :func:`fundamental_forms`; ``phi0`` is not applied here)."""
     v = x6[:3]
     e1, e2 = v[1] - v[0], v[2] - v[0]
     cr = _cross(e1, e2)
     two_area = jnp.sqrt(cr @ cr)
     n = cr / two_area
-    area = 0.5 * two_area
-    a = jnp.array([[e1 @ e1, e1 @ e2], [e1 @ e2, e2 @ e2]])
     # the three edges at once: edge i runs from v[i+1] to v[i+2]
     p = v[jnp.array([1, 2, 0])]
     q = v[jnp.array([2, 0, 1])]
@@ -72,6 +63,32 @@ def fundamental_forms(x6, th3, slot):
     sin_part = jnp.sum(_cross(nn, n_other) * edge, axis=1) / length
     psi = jnp.arctan2(sin_part, n_other @ n)
     phi = slot["c"] * psi + slot["sigma"] * th3
+    return e1, e2, nn, edge, length, 0.5 * two_area, phi
+
+
+def edge_tilts(x6, th3, slot):
+    """(3,) tilt phi_i (rad) of the mid-edge normals from the face normal, before any rest
+    tilt ``phi0`` is subtracted."""
+    return _edges_and_tilts(x6, th3, slot)[-1]
+
+
+def fundamental_forms(x6, th3, slot):
+    """First and second fundamental forms (2, 2) of one element and its area.
+
+    Args:
+        x6: (6, 3) coordinates of v0, v1, v2, o0, o1, o2 (m).
+        th3: (3,) edge angles (rad).
+        slot: dict of per-edge data: ``interior`` (3,) bool, ``c`` (3,), ``sigma`` (3,),
+            ``M`` (3, 3, 3) and ``v`` (3, 3): the normal across a boundary edge is
+            ``M @ n + v``; optional ``phi0`` (3,) (rad), a rest tilt subtracted from the
+            edge tilt (rigid joints with a rest fold, :mod:`shellgrip.shell.gripper`).
+    """
+    e1, e2, nn, edge, length, area, phi = _edges_and_tilts(x6, th3, slot)
+    a = jnp.array([[e1 @ e1, e1 @ e2], [e1 @ e2, e2 @ e2]])
+    if "phi0" in slot:
+        # a joint with a rest fold (the gripper's crease): the tilt is measured from the
+        # rest tilt of the shared mid-edge normal, i.e. from each side's own rest normal
+        phi = phi - slot["phi0"]
     tau = _cross(edge, nn)
     w = jnp.stack([tau @ e1, tau @ e2], axis=1)
     coef = jnp.tan(phi) / (length * area)

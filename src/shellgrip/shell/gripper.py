@@ -124,11 +124,15 @@ class CompositeShellModel(ShellModel):
         part: (m,) index into ``materials`` per triangle.
         shifted: (m,) bool, elements evaluated with the Koiter-shifted kernel
             (:func:`make_gripper_density`); default none.
+        fold_edges: (m, 3) bool, element edges on a rigid joint with a rest fold: their
+            tilt is measured from the rest tilt (``phi0`` of
+            :func:`shellgrip.shell.element.fundamental_forms`); default none.
     """
 
     materials: tuple = ()
     part: np.ndarray | None = None
     shifted: np.ndarray | None = None
+    fold_edges: np.ndarray | None = None
 
     def __post_init__(self):
         super().__post_init__()
@@ -146,9 +150,14 @@ class CompositeShellModel(ShellModel):
         sh = np.zeros(m, bool) if self.shifted is None else np.asarray(self.shifted, bool)
         if sh.shape != (m,):
             raise ValueError(f"shifted must have shape ({m},), got {sh.shape}")
+        fold = (np.zeros((m, 3), bool) if self.fold_edges is None
+                else np.asarray(self.fold_edges, bool))
+        if fold.shape != (m, 3):
+            raise ValueError(f"fold_edges must have shape ({m}, 3), got {fold.shape}")
         object.__setattr__(self, "materials", mats)
         object.__setattr__(self, "part", part)
         object.__setattr__(self, "shifted", sh)
+        object.__setattr__(self, "fold_edges", fold)
 
     @cached_property
     def groups(self) -> list[tuple[int, np.ndarray]]:
@@ -175,11 +184,15 @@ class CompositeShellModel(ShellModel):
         import jax
         import jax.numpy as jnp
 
-        from shellgrip.shell.element import fundamental_forms
+        from shellgrip.shell.element import edge_tilts, fundamental_forms
 
         forms = jax.jit(jax.vmap(lambda x, s: fundamental_forms(x[:18].reshape(6, 3), x[18:],
                                                                     s)))
+        tilts = jax.jit(jax.vmap(lambda x, s: edge_tilts(x[:18].reshape(6, 3), x[18:], s)))
         q0 = self.reference_dofs[self.element_dofs]
+        base = {k: jnp.asarray(v) for k, v in self._slot.items()}
+        phi0 = np.where(self.fold_edges, np.asarray(tilts(jnp.asarray(q0), base)), 0.0)
+        slots = dict(self._slot, phi0=phi0)
         out = []
         for _, idx in self.groups:
             size = _chunk_size(idx.size)
@@ -187,7 +200,7 @@ class CompositeShellModel(ShellModel):
             for s0 in range(0, idx.size, size):
                 sel = np.arange(s0, s0 + size)
                 el = idx[np.where(sel < idx.size, sel, 0)]
-                slot = {k: jnp.asarray(np.asarray(v)[el]) for k, v in self._slot.items()}
+                slot = {k: jnp.asarray(np.asarray(v)[el]) for k, v in slots.items()}
                 A, B, area = forms(jnp.asarray(q0[el]), slot)
                 ref = {"A": A, "B": B, "area": area, "h": jnp.asarray(self._h[el]),
                        "shift": jnp.asarray(self.shifted[el].astype(float)), "slot": slot}
@@ -356,6 +369,14 @@ def crease_elements(mesh: Mesh) -> np.ndarray:
     return on[mesh.triangles].sum(axis=1) >= 2
 
 
+def crease_edges(mesh: Mesh) -> np.ndarray:
+    """(m, 3) bool: element edge i (opposite vertex i) lies on the equator."""
+    on = np.zeros(mesh.n_points, bool)
+    on[mesh.node_sets["equator"]] = True
+    t = mesh.triangles
+    return np.stack([on[t[:, (i + 1) % 3]] & on[t[:, (i + 2) % 3]] for i in range(3)], axis=1)
+
+
 def shell_material_for_kernels(material, incompressible: bool = True):
     """The shell material the kernels use.
 
@@ -377,7 +398,7 @@ def shell_material_for_kernels(material, incompressible: bool = True):
 
 def gripper_model(design, resolution: GripperMesh = GripperMesh(),
                   imperfection=None, n_thickness: int = 3,
-                  incompressible_shell: bool = True) -> GripperModel:
+                  incompressible_shell: bool = True, crease: str = "joint") -> GripperModel:
     """Build the discrete gripper of ``design``.
 
     Args:
@@ -389,7 +410,15 @@ def gripper_model(design, resolution: GripperMesh = GripperMesh(),
         n_thickness: Gauss points through the thickness.
         incompressible_shell: condense a nearly incompressible shell material as
             incompressible (:func:`shell_material_for_kernels`).
+        crease: ``"joint"`` (default): the equator edges measure their tilt from the rest
+            fold, so each side bends as if its own rest normal were attached to the joint
+            (a rigid joint, as in the axisymmetric model); ``"tan"``: the plain element,
+            tan(phi) about the 45 degree rest tilt, whose d tan/d phi = 2 doubles the
+            curvature per rotation on both sides of the crease (too stiff: kept for
+            comparison, docs/deflation.md).
     """
+    if crease not in ("joint", "tan"):
+        raise ValueError(f"crease must be 'joint' or 'tan', got {crease!r}")
     from shellgrip.jaxconfig import ensure_x64
     from shellgrip.mesh import gripper_mesh
     from shellgrip.shell.cavity import enclosed_volume
@@ -411,7 +440,8 @@ def gripper_model(design, resolution: GripperMesh = GripperMesh(),
     shell = CompositeShellModel(
         mesh, shell_mat, thickness, Supports(clamped=mesh.node_sets["valve"]),
         n_thickness=n_thickness, materials=(shell_mat, design.film), part=part,
-        shifted=crease_elements(mesh))
+        shifted=crease_elements(mesh),
+        fold_edges=crease_edges(mesh) if crease == "joint" else None)
     mass = lumped_mass(mesh, thickness, density, shell.n_edges)
     V0 = enclosed_volume(mesh.points, mesh.triangles)
     if not (V0 > 0 and math.isfinite(V0)):
