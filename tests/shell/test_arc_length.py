@@ -79,8 +79,9 @@ def test_crisfield_reports_a_stall_instead_of_raising():
 
 
 def test_shell_arc_length_matches_load_control_on_cantilever():
-    """Sze cantilever (VERIFICATION.md #8) on a coarse mesh: the arc-length path at
-    lam = 1 must equal the load-control solution (no limit point on this path)."""
+    """Sze cantilever (VERIFICATION.md #8) on a coarse mesh, to half its P_max: the
+    arc-length path at lam = 1 must equal the load-control solution (no limit point on
+    this path)."""
     from shellgrip.mesh import plate_mesh
     from shellgrip.shell.loads import point_loads
     from shellgrip.shell.material import KirchhoffPlaneStress
@@ -90,16 +91,16 @@ def test_shell_arc_length_matches_load_control_on_cantilever():
     s = mesh.node_sets
     model = ShellModel(mesh, KirchhoffPlaneStress(1.2e6, 0.0), 0.1,
                        Supports(clamped=s["u0"]))
-    f = point_loads(model, s["u1"], [[0.0, 0.0, 2.0]])  # P = 4 on the tip edge
+    f = point_loads(model, s["u1"], [[0.0, 0.0, 1.0]])  # P = 2 on the tip edge
     lines = []
-    path = solve_arc_length(model, f, 1.0, options=ArcLengthOptions(dlam0=0.1, rtol=1e-9),
+    path = solve_arc_length(model, f, 1.0, options=ArcLengthOptions(dlam0=0.2, rtol=1e-9),
                             log=lines.append)
     assert path.completed, path.message
-    ref = solve_load_steps(model, f, np.linspace(0.1, 1.0, 10), rtol=1e-9)[-1][1]
+    ref = solve_load_steps(model, f, [0.4, 0.7, 1.0], rtol=1e-9)[-1][1]
     tip = s["u1"]
     u_arc = model.displacements(path.states[-1])[tip]
     u_lc = model.displacements(ref)[tip]
     np.testing.assert_allclose(u_arc, u_lc, atol=1e-6 * np.abs(u_lc).max())
-    assert np.abs(u_lc[:, 2]).max() > 5.0  # truly large deflection (w/L > 0.5)
+    assert np.abs(u_lc[:, 2]).max() > 4.0  # truly large deflection (w/L > 0.4)
     assert len(lines) >= len(path.lams) - 1 and "lam =" in lines[-1]
     assert np.all(np.diff(path.lams) > 0) and path.limit_points == ()

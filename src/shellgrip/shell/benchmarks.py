@@ -276,3 +276,120 @@ def sze_hemisphere_case(n: int = 16, steps: int = 10, p_max_full: float = 400.0,
         BenchmarkResult("#9 Sze hemisphere, inward point", SZE_HEMISPHERE_REF["inward"],
                         float(-u[b, 1]), tolerance, txt, mesh.n_points, len(model.free), dt),
     ]
+
+
+#: Sze, Liu & Lo 2004 (FEAD 40:1551-1569; VERIFICATION.md #10): pull-out of an open-ended
+#: cylinder, P_max = 40000: radial displacements w_A (under the load), -u_B (mid-length,
+#: 90 deg from the load), -u_C (free end, 90 deg from the load); a snap near P/P_max = 0.5
+PULLOUT_CYLINDER_REF = {"w_A": 2.768, "-u_B": 4.551, "-u_C": 3.269}
+#: their path at P/P_max = 0.5 (before the snap), for the partial-load test versions
+#: (values read from the same paper's 24x36 curve as transcribed by public test suites)
+PULLOUT_CYLINDER_REF_HALF = {"w_A": 2.473, "-u_B": 3.653, "-u_C": 3.718}
+
+
+def pullout_cylinder_case(n_circ: int = 36, n_len: int = 24, lam_end: float = 1.0,
+                          pattern: str = "alternating", tolerance: float = 0.03,
+                          options=None, log=None, path_out: list | None = None,
+                          ) -> list[BenchmarkResult]:
+    """Open-ended cylinder pulled by two opposite radial forces P at mid-length (octant
+    model): R = 4.953, L = 10.35, h = 0.094, E = 10.5e6, nu = 0.3125, P_max = 40000
+    (P/4 = 10000 on the octant: the load point lies on two symmetry planes).
+
+    Octant phi in [0, 90 deg] from the load, y in [0, L/2] (y = 0 the mid-length plane,
+    y = L/2 the free end); symmetry planes x = 0, z = 0, y = 0.  Arc-length continuation
+    (:func:`~shellgrip.shell.static.solve_arc_length`) to ``lam_end`` x P_max, through the
+    snap near P/P_max = 0.5 (``path_out``, a list, receives (model, path, (A, B, C))).
+    Returns three rows (w_A, -u_B, -u_C) against the P_max
+    reference (``lam_end = 1``) or the P/P_max = 0.5 one (``lam_end = 0.5``).
+    """
+    from shellgrip.shell.static import ArcLengthOptions, solve_arc_length
+
+    t0 = time.perf_counter()
+    R, L, h, E, nu, P = 4.953, 10.35, 0.094, 10.5e6, 0.3125, 40000.0
+    mesh = cylinder_patch_mesh(R, L / 2, 0.0, math.pi / 2, n_circ, n_len, pattern)
+    s = mesh.node_sets
+    sup = Supports(symmetry=((s["u0"], 0), (s["u1"], 2), (s["v0"], 1)))
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, nu), h, sup)
+    A = int(np.intersect1d(s["u0"], s["v0"])[0])  # (0, 0, R): under the load
+    B = int(np.intersect1d(s["u1"], s["v0"])[0])  # (R, 0, 0)
+    C = int(np.intersect1d(s["u1"], s["v1"])[0])  # (R, L/2, 0): free end
+    f = point_loads(model, [A], [[0.0, 0.0, P / 4]])
+    # constant arc length (cut-backs only): with larger steps the corrector can land on
+    # the far side of the snap without resolving it
+    opt = options or ArcLengthOptions(dlam0=0.005, ds_max=1.0, dlam_max=0.05)
+    path = solve_arc_length(model, f, lam_end, options=opt, log=log)
+    if path_out is not None:
+        path_out.append((model, path, (A, B, C)))
+    if not path.completed:
+        raise ValueError(f"pull-out cylinder {n_circ}x{n_len}: {path.message}")
+    u = model.displacements(path.states[-1])
+    dt = time.perf_counter() - t0
+    if abs(lam_end - 1.0) < 1e-12:
+        ref = PULLOUT_CYLINDER_REF
+    elif abs(lam_end - 0.5) < 1e-12:
+        ref = PULLOUT_CYLINDER_REF_HALF
+    else:
+        raise ValueError(f"lam_end must be 1.0 or 0.5 (reference points), got {lam_end}")
+    txt = (f"{n_circ}x{n_len} octant, {len(path.lams) - 1} arc-length steps, "
+           f"limit at P/Pmax = {', '.join(f'{v:.3f}' for v in path.limit_points) or '-'}")
+    vals = {"w_A": u[A, 2], "-u_B": -u[B, 0], "-u_C": -u[C, 0]}
+    return [BenchmarkResult(f"#10 pull-out cylinder {k} (P/Pmax={lam_end:g})", ref[k],
+                            float(vals[k]), tolerance, txt, mesh.n_points, len(model.free), dt)
+            for k in ("w_A", "-u_B", "-u_C")]
+
+
+#: Sze, Liu & Lo 2004 (VERIFICATION.md #11): slit annular plate under a lifting line force
+#: P_max = 0.8 per unit length on one slit edge: transverse displacements at P_max of the
+#: inner (A) and outer (B) corners of the loaded edge
+SLIT_ANNULUS_REF = {"w_A": 13.891, "w_B": 17.528}
+#: their path at P/P_max = 0.2 (10x80 mesh), for the partial-load test version
+SLIT_ANNULUS_REF_02 = {"w_A": 6.725, "w_B": 9.160}
+
+
+def slit_annulus_case(n_r: int = 10, n_c: int = 80, lam_end: float = 1.0,
+                      pattern: str = "alternating", tolerance: float = 0.02, options=None,
+                      log=None) -> list[BenchmarkResult]:
+    """Slit annular plate, R_i = 6, R_o = 10, h = 0.03, E = 21e6, nu = 0: the edge
+    theta = 2 pi of the slit clamped, the edge theta = 0 lifted by a uniform line force
+    P_max = 0.8 per unit length (normal to the plate, dead load; trapezoidal nodal
+    weights).  ``n_r`` x ``n_c`` cells (radial x circumferential).  Arc-length
+    continuation to ``lam_end`` x P_max (1.0 or 0.2, the reference points).  Returns two
+    rows, w_A (inner corner) and w_B (outer corner) of the loaded edge."""
+    from shellgrip.mesh import mapped_grid
+    from shellgrip.shell.static import ArcLengthOptions, solve_arc_length
+
+    t0 = time.perf_counter()
+    Ri, Ro, h, E, P = 6.0, 10.0, 0.03, 21e6, 0.8
+
+    def annulus(u, v):
+        rho, th = Ri + u * (Ro - Ri), 2 * math.pi * v
+        return np.stack([rho * np.cos(th), rho * np.sin(th), 0 * rho], -1)
+
+    # the nodes of theta = 0 and theta = 2 pi are distinct: that is the slit
+    mesh = mapped_grid(annulus, n_r, n_c, pattern)
+    s = mesh.node_sets
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, 0.0), h, Supports(clamped=s["v1"]))
+    edge = s["v0"]  # ordered from R_i to R_o
+    wts = np.full(len(edge), 1.0)
+    wts[0] = wts[-1] = 0.5
+    forces = np.zeros((len(edge), 3))
+    forces[:, 2] = P * (Ro - Ri) * wts / wts.sum()
+    f = point_loads(model, edge, forces)
+    opt = options or ArcLengthOptions(dlam0=0.05, ds_max=4.0, dlam_max=0.1, target_iter=8,
+                                      max_iter=20)
+    path = solve_arc_length(model, f, lam_end, options=opt, log=log)
+    if not path.completed:
+        raise ValueError(f"slit annulus {n_r}x{n_c}: {path.message}")
+    if abs(lam_end - 1.0) < 1e-12:
+        ref = SLIT_ANNULUS_REF
+    elif abs(lam_end - 0.2) < 1e-12:
+        ref = SLIT_ANNULUS_REF_02
+    else:
+        raise ValueError(f"lam_end must be 1.0 or 0.2 (reference points), got {lam_end}")
+    u = model.displacements(path.states[-1])
+    dt = time.perf_counter() - t0
+    txt = f"{n_r}x{n_c} ({pattern}), {len(path.lams) - 1} arc-length steps"
+    vals = {"w_A": u[edge[0], 2], "w_B": u[edge[-1], 2]}
+    return [BenchmarkResult(f"#11 slit annular plate {k} (P/Pmax={lam_end:g})", ref[k],
+                            float(vals[k]), tolerance, txt, mesh.n_points, len(model.free), dt)
+            for k in ("w_A", "w_B")]

@@ -122,6 +122,27 @@ def _spec(mesh) -> DomeMeshSpec:
     raise ValueError(f"mesh must be an int (base ring nodes) or a DomeMeshSpec, got {mesh!r}")
 
 
+def buckling_matrices(model: ShellModel, load: str = "follower"):
+    """(K0, K_delta, u1) of the linear buckling problem of a dome model under a unit
+    external pressure (1 Pa): K0 the tangent at the reference (free DOFs, CSR), u1 the
+    full (ndof,) linear pre-buckling displacement, K_delta = dK/du[u1]
+    (:meth:`ShellModel.hessian_derivative`, a central difference of exact Hessians) plus
+    the follower load stiffness when ``load == "follower"``.
+
+    (A one-sided difference reusing the element matrices of K0 would save one of the
+    three Hessian evaluations, but changed the buckling pressures by 1.4e-5 at its best
+    step, so it is not used.)
+    """
+    zero = np.zeros(model.ndof)
+    f = follower_pressure_load(model, zero, 1.0)  # 1 Pa; equals the dead load at d = 0
+    K0 = model.hessian(zero)
+    u1 = model.expand(factorize(K0)(f[model.free]))
+    Kd = model.hessian_derivative(zero, u1)
+    if load == "follower":
+        Kd = Kd + follower_pressure_stiffness(model, zero, 1.0)
+    return K0, Kd, u1
+
+
 def wave_number(model: ShellModel, d, nodes=None) -> tuple[int, float]:
     """Dominant circumferential harmonic of the displacement ``d`` (ndof,) on a ring of
     nodes (default: the ring of the dome mesh that moves most).
@@ -178,13 +199,7 @@ def buckle_dome(dome, load: str = "follower", modes: int = 5, mesh=None, out=Non
     t0 = time.perf_counter()
     spec = _spec(mesh)
     model = dome_model(dome, spec)
-    zero = np.zeros(model.ndof)
-    f = follower_pressure_load(model, zero, 1.0)  # 1 Pa; equals the dead load at d = 0
-    K0 = model.hessian(zero)
-    u1 = model.expand(factorize(K0)(f[model.free]))
-    Kd = model.hessian_derivative(zero, u1)
-    if load == "follower":
-        Kd = Kd + follower_pressure_stiffness(model, zero, 1.0)
+    K0, Kd, u1 = buckling_matrices(model, load)
     k = 2 * modes + 2
     pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=min(k, len(model.free) - 2))
     scale = dome.E * dome.hbar**3
@@ -231,13 +246,7 @@ def mode_shape(dome, mesh=None, load: str = "follower", n_wanted: int | None = 2
     """
     spec = _spec(mesh)
     model = dome_model(dome, spec)
-    zero = np.zeros(model.ndof)
-    f = follower_pressure_load(model, zero, 1.0)
-    K0 = model.hessian(zero)
-    u1 = model.expand(factorize(K0)(f[model.free]))
-    Kd = model.hessian_derivative(zero, u1)
-    if load == "follower":
-        Kd = Kd + follower_pressure_stiffness(model, zero, 1.0)
+    K0, Kd, _ = buckling_matrices(model, load)
     pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=k)
     base = model.mesh.node_sets["base"] if dome.base == "free" else None
     for lam, vec in zip(pairs.values, pairs.vectors.T, strict=True):

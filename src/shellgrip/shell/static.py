@@ -96,13 +96,17 @@ class ArcLengthOptions:
         ds_min: smallest arc length (cut-back limit), as a fraction of the first one.
         max_steps: continuation steps at most.
         rtol: equilibrium tolerance ||r|| <= rtol ||f|| max(|lam|, 0.01 |lam_end|).
-        step_tol: also converged when the weighted correction ||dx|| <= step_tol
-            (absolute, units of the weighted DOFs; None: residual test only).
+        xtol: also converged when the weighted corrector step ||dx||_W <= xtol ds (the
+            residual has reached its round-off floor: on stiff membranes E h x strain
+            round-off can exceed rtol at small loads).
         max_iter: corrector iterations per step before a cut-back.
         target_iter: desired corrector iterations; the next arc length is scaled by
             sqrt(target_iter / iterations), clipped to [0.5, 2] (Crisfield's rule).
         psi: weight of the load term in the arc length (0: the cylindrical arc length,
             the robust choice for snap-through; 1: the spherical one).
+        dlam_max: largest load-factor change per step (None: no limit): the next arc
+            length is shrunk in proportion when a step exceeds it, so that a path which
+            stiffens (small displacement per load) is still resolved in load.
     """
 
     dlam0: float = 0.05
@@ -110,10 +114,11 @@ class ArcLengthOptions:
     ds_min: float = 1e-4
     max_steps: int = 400
     rtol: float = 1e-7
-    step_tol: float | None = None
+    xtol: float = 1e-10
     max_iter: int = 15
     target_iter: int = 5
     psi: float = 0.0
+    dlam_max: float | None = None
 
 
 @dataclass(frozen=True)
@@ -273,7 +278,7 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
                 Dx = Dx + corr
                 Dl = Dl + dlam
                 ref_dx = Dx
-                if opt.step_tol is not None and np.sqrt(wdot(corr, corr)) <= opt.step_tol:
+                if np.sqrt(wdot(corr, corr)) <= opt.xtol * ds:
                     r = np.asarray(residual(x + Dx), float) - (lam + Dl) * f
                     hist.append(float(np.linalg.norm(r)))
                     ok = bool(np.isfinite(hist[-1]))
@@ -305,13 +310,17 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
             s = (lam_end - lam_old) / (lam - lam_old)
             xe = x_old + s * (x - x_old)
             eh = []
+            done = False
             for _ in range(opt.max_iter):
                 r = np.asarray(residual(xe), float) - lam_end * f
                 eh.append(float(np.linalg.norm(r)))
-                if eh[-1] <= tol(lam_end):
+                if done or eh[-1] <= tol(lam_end):
+                    done = bool(np.isfinite(eh[-1]))
                     break
-                xe = xe - factor(xe)(r)
-            if eh[-1] <= tol(lam_end):
+                corr = factor(xe)(r)
+                xe = xe - corr
+                done = np.sqrt(wdot(corr, corr)) <= opt.xtol * ds
+            if done:
                 x, lam, hist = xe, float(lam_end), eh
                 completed = True
                 message = "reached lam_end"
@@ -332,6 +341,8 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
         dxf = last_duf if (last_duf is not None and not completed) else factor(x)(f)
         ds = min(opt.ds_max * ds0,
                  ds * float(np.clip(np.sqrt(opt.target_iter / max(iters, 1)), 0.5, 2.0)))
+        if opt.dlam_max is not None and abs(Dl) > opt.dlam_max:
+            ds *= opt.dlam_max / abs(Dl)
     lam_arr = np.array(lams)
     return ArcLengthPath(lam_arr, np.array(states), np.array(dss), np.array(its),
                          tuple(hists), cutbacks, _limit_points(lam_arr), completed, message)

@@ -1,0 +1,192 @@
+"""Free-hemisphere linear buckling: shellgrip's 3D shell against CalculiX (S8R), side by
+side in one run (issue 4, Performance).
+
+CalculiX (``ccx``, Debian package calculix-ccx) gets a structured mesh of 8-node
+quadratic quadrilateral shells (S8R; ccx expands them to 20-node bricks) written by the
+generator below, a *BUCKLE step about the linear state under a 1 Pa external pressure
+(*DLOAD P: dead load, ccx's *BUCKLE has no follower load stiffness), clamped polar hole
+edge, free base.  shellgrip runs ``buckle(dome, solver="shell", load=...)`` on its own
+triangle meshes.  Reference: VERIFICATION.md #3b (Sanders-Koiter shell of revolution,
+nu = 0.4998, 2 deg clamped hole), interpolated to hbar = 0.02 for the table's error
+column only as a guide (the #3b table has hbar = 0.01 and 0.05); the converged value of
+each solver is its finest mesh.
+
+Run:  python benchmarks/bench_calculix.py [--quick] [--hbar 0.02]
+Skips the CalculiX part with a message when ``ccx`` is not on PATH.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import resource
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def s8r_hemisphere(R: float, valve: float, theta: float, n_circ: int, n_merid: int):
+    """Structured 8-node quad mesh of a spherical cap between colatitudes ``valve`` and
+    ``theta`` (rad), pole on +z: returns (points (n, 3), elements (m, 8) 1-based node
+    numbers in S8R order, valve node numbers, base node numbers).
+
+    Nodes sit on a (2 n_merid + 1) x (2 n_circ) grid of half-cells (periodic in the
+    azimuth) minus the cell centres; corners run counter-clockwise about the outward
+    normal (colatitude x azimuth), then the mid-side nodes 1-2, 2-3, 3-4, 4-1.
+    """
+    na, nb = 2 * n_merid + 1, 2 * n_circ
+    alpha = np.linspace(valve, theta, na)
+    phi = np.arange(nb) * (2 * math.pi / nb)
+    number = -np.ones((na, nb), np.int64)
+    pts = []
+    for i in range(na):
+        for j in range(nb):
+            if i % 2 == 1 and j % 2 == 1:
+                continue  # cell centre: not a node of the serendipity element
+            number[i, j] = len(pts) + 1
+            a, p = alpha[i], phi[j]
+            pts.append((R * math.sin(a) * math.cos(p), R * math.sin(a) * math.sin(p),
+                        R * math.cos(a)))
+    els = []
+    for a in range(n_merid):
+        for b in range(n_circ):
+            i0, i1, i2 = 2 * a, 2 * a + 1, 2 * a + 2
+            j0, j1, j2 = 2 * b, 2 * b + 1, (2 * b + 2) % nb
+            els.append([number[i0, j0], number[i2, j0], number[i2, j2], number[i0, j2],
+                        number[i1, j0], number[i2, j1], number[i1, j2], number[i0, j1]])
+    return (np.array(pts), np.array(els), number[0][number[0] > 0],
+            number[-1][number[-1] > 0])
+
+
+def write_ccx_deck(path: Path, R, h, E, nu, valve, theta, n_circ, n_merid, modes=6,
+                   pressure=-1.0) -> int:
+    """Write the *BUCKLE deck; returns the number of nodes.
+
+    ``pressure`` is ccx's *DLOAD P value on the elements, whose normals point outwards
+    (node order counter-clockwise about the outward normal).  Checked by running it:
+    P = -1 gives the external-pressure spectrum (the n = 2, 3, 4 pairs of VERIFICATION.md
+    #3b: 0.607, 1.69, 2.59 E hbar^3 at nu = 0.3, 32x8), P = +1 a different one without
+    pairs (3.46, 7.11, 7.76, ...: internal pressure); so -1 Pa is the external 1 Pa.
+    """
+    pts, els, valve_nodes, _ = s8r_hemisphere(R, valve, theta, n_circ, n_merid)
+    lines = ["*HEADING", f"free hemisphere S8R {n_circ}x{n_merid}", "*NODE, NSET=NALL"]
+    lines += [f"{k + 1}, {x:.12e}, {y:.12e}, {z:.12e}" for k, (x, y, z) in enumerate(pts)]
+    lines.append("*ELEMENT, TYPE=S8R, ELSET=EALL")
+    lines += [f"{k + 1}, " + ", ".join(str(int(n)) for n in e) for k, e in enumerate(els)]
+    lines.append("*NSET, NSET=VALVE")
+    lines += [", ".join(str(int(n)) for n in valve_nodes[i:i + 8])
+              for i in range(0, len(valve_nodes), 8)]
+    lines += ["*MATERIAL, NAME=RUBBER", "*ELASTIC", f"{E:.10e}, {nu}",
+              "*SHELL SECTION, ELSET=EALL, MATERIAL=RUBBER", f"{h:.10e}",
+              "*BOUNDARY", "VALVE, 1, 6",
+              "*STEP", "*BUCKLE", f"{modes}",
+              "*DLOAD", f"EALL, P, {pressure}", "*END STEP"]
+    path.write_text("\n".join(lines) + "\n")
+    return len(pts)
+
+
+def parse_buckling_factors(dat: Path) -> list[float]:
+    """Buckling factors from a ccx .dat file (the table after 'B U C K L I N G')."""
+    text = dat.read_text()
+    i = text.find("B U C K L I N G")
+    if i < 0:
+        raise ValueError(f"{dat}: no buckling factor table (did ccx fail? see its .sta)")
+    vals = []
+    for line in text[i:].splitlines()[1:]:
+        m = re.match(r"\s*(\d+)\s+([-+0-9.Ee]+)\s*$", line)
+        if m:
+            vals.append(float(m.group(2)))
+        elif vals and line.strip():
+            break
+    return vals
+
+
+def run_ccx(R, h, E, nu, valve, theta, n_circ, n_merid, modes=6):
+    """Run ccx on one core; returns (factors (per Pa of external pressure), n_nodes,
+    n_dofs, wall_s, cpu_s)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        deck = Path(tmp) / "dome.inp"
+        n_nodes = write_ccx_deck(deck, R, h, E, nu, valve, theta, n_circ, n_merid, modes)
+        env = dict(os.environ, OMP_NUM_THREADS="1", CCX_NPROC_EQUATION_SOLVER="1")
+        c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        proc = subprocess.run(["ccx", "-i", "dome"], cwd=tmp, env=env, capture_output=True,
+                              text=True)
+        wall = time.perf_counter() - t0
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if proc.returncode != 0:
+            raise RuntimeError(f"ccx failed ({proc.returncode}): {proc.stdout[-2000:]}")
+        factors = parse_buckling_factors(Path(tmp) / "dome.dat")
+    cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
+    # S8R expanded to C3D20R: 3 nodes through the thickness x 3 translations per shell node
+    return factors, n_nodes, 9 * n_nodes, wall, cpu
+
+
+def run_shellgrip(dome, n_circ, load):
+    from shellgrip.analysis.buckle import buckle
+
+    c0, t0 = time.process_time(), time.perf_counter()
+    r = buckle(dome, solver="shell", load=load, modes=4, mesh=n_circ)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    p2 = r.extra["lowest_P_norm_by_n"].get("2", math.nan)
+    return p2, r.mesh["nodes"], r.mesh["dofs"], wall, cpu
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--hbar", type=float, default=0.02)
+    ap.add_argument("--nu-ccx", type=float, default=None,
+                    help="Poisson ratio for ccx (default: the dome's, 0.4998)")
+    args = ap.parse_args()
+    from shellgrip.design import Dome
+    from shellgrip.jaxconfig import ensure_x64
+
+    ensure_x64()
+    dome = Dome.from_normalized(args.hbar, math.pi / 2)
+    eh3 = dome.E * dome.hbar**3
+    nu = dome.material.nu if args.nu_ccx is None else args.nu_ccx
+    rows = []
+    ours = [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]
+    # warm the compiled kernels (persistent cache) so that no row pays the compile
+    run_shellgrip(dome, 32, "dead")
+    for load in ("dead", "follower"):
+        for n in ours:
+            p2, nn, nd, wall, cpu = run_shellgrip(dome, n, load)
+            rows.append((f"shellgrip ({load})", f"{n} base nodes", nd, p2, wall, cpu))
+            print(rows[-1], flush=True)
+    if shutil.which("ccx") is None:
+        print("\nCalculiX comparison skipped: `ccx` is not installed "
+              "(apt-get install calculix-ccx)")
+    else:
+        meshes = [(32, 8), (48, 12), (64, 16)] if args.quick else \
+            [(32, 8), (48, 12), (64, 16), (96, 24), (128, 32)]
+        for nc, nm in meshes:
+            f, nn, nd, wall, cpu = run_ccx(dome.R, dome.h, dome.E, nu, dome.valve_angle,
+                                           dome.theta, nc, nm)
+            pos = sorted(v for v in f if v > 0)
+            rows.append(("CalculiX S8R (dead)", f"{nc}x{nm}", nd,
+                         pos[0] / eh3 if pos else math.nan, wall, cpu))
+            print(rows[-1], "factors/(E hbar^3):", [round(v / eh3, 5) for v in f],
+                  flush=True)
+    print(f"\nfree hemisphere hbar = {args.hbar}, nu = {dome.material.nu} (ccx nu = {nu}), "
+          f"R = {dome.R * 1e3:g} mm, 2 deg clamped hole; lowest n = 2 P_c/(E hbar^3)")
+    print(f"{'solver':24s} {'mesh':>14s} {'DOFs':>8s} {'P_c/(E hbar^3)':>15s} "
+          f"{'vs finest':>9s} {'wall_s':>7s} {'cpu_s':>7s}")
+    finest = {}
+    for solver, *_rest in rows:
+        finest[solver] = [r for r in rows if r[0] == solver][-1][3]
+    for solver, mesh, nd, p, wall, cpu in rows:
+        err = p / finest[solver] - 1
+        print(f"{solver:24s} {mesh:>14s} {nd:8d} {p:15.5f} {100 * err:+8.2f}% "
+              f"{wall:7.2f} {cpu:7.2f}")
+
+
+if __name__ == "__main__":
+    main()
