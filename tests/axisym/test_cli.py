@@ -48,3 +48,16 @@ def test_study_dome_writes_csv_and_plot(tmp_path):
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     assert d["count"] == 2 and png.exists() and len(csv.read_text().splitlines()) == 3
+
+
+def test_deflate_arclength_method(tmp_path):
+    r = runner.invoke(app, ["deflate", "--to", "0.05", "--step", "0.02", "--method", "arclength",
+                            "--no-bifurcation", "--mesh", "12,8", "--out", str(tmp_path),
+                            "--quiet", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["completed"] and abs(d["dVbar"][-1] + 0.05) < 1e-12 and len(d["dVbar"]) >= 2
+    head = (tmp_path / "pv_curve.csv").read_text().splitlines()[0].split(",")
+    assert {"contact_gap_m", "contact_force_N"} <= set(head)
+    r = runner.invoke(app, ["deflate", "--to", "0.05", "--method", "sideways", "--quiet"])
+    assert r.exit_code == 2 and "method must be one of" in r.output

@@ -84,7 +84,7 @@ def _plain(o):
 def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
             harmonics=range(1, 13), check_bifurcation: bool = True,
             stop_at_bifurcation: bool = False, mesh=None, step: float = 0.01,
-            resume: bool = False, log=None) -> DeflationResult:
+            resume: bool = False, log=None, method: str = "volume") -> DeflationResult:
     """Deflate the gripper by volume control to dVbar = -to and report its P-V curve.
 
     Args:
@@ -99,6 +99,8 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
         step: first volume step in dVbar (adapted between step/1000 and 2.5 step).
         resume: continue from ``out/state.npz`` of an interrupted run.
         log: callable(str) for progress lines.
+        method: axisym: ``"volume"`` (volume control) or ``"arclength"`` (arc length in
+            (q, P), traces limit points and snap-backs; :mod:`shellgrip.axisym.deflation`).
     """
     t0 = time.perf_counter()
     if solver not in SOLVERS:
@@ -121,7 +123,7 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
                            shell_elements=ns, film_elements=nf, step=float(step),
                            step_min=float(step) * 1e-3, step_max=2.5 * float(step),
                            check_bifurcation=check_bifurcation,
-                           stop_at_bifurcation=stop_at_bifurcation)
+                           stop_at_bifurcation=stop_at_bifurcation, method=method)
     r = gripper_deflation(design, opt, out=out, log=log, resume=resume)
     res = DeflationResult(
         solver="axisym", hbar=design.hbar, tbar=design.tbar, E_Pa=r["E_Pa"], V0_m3=r["V0_m3"],

@@ -48,3 +48,19 @@ def pad_rows(a: np.ndarray, size: int) -> np.ndarray:
         return a
     extra = np.repeat(a[:1], size - a.shape[0], axis=0)
     return np.concatenate([a, extra], axis=0)
+
+
+def single_threaded_blas():
+    """Context manager limiting BLAS to one thread (threadpoolctl, if installed).
+
+    The axisymmetric problems are small (a few hundred DOFs): on a machine with few,
+    shared cores a multi-threaded BLAS spends its time spinning and synchronising (the
+    deflation test ran 4x slower with 2 OpenBLAS threads on the loaded 2-core development
+    box).  Without threadpoolctl this is a no-op (set OMP_NUM_THREADS=1 instead)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # optional dependency
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")

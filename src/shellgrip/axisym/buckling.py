@@ -31,6 +31,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
+from shellgrip.axisym._jit import single_threaded_blas
 from shellgrip.axisym.model import AxisymModel, cholesky_banded
 
 LOADS = ("follower", "dead")
@@ -144,6 +145,11 @@ def harmonic_buckling(model: AxisymModel, *, load: str = "follower", harmonics=r
     harmonics = [int(n) for n in harmonics]
     if any(n < 0 for n in harmonics):
         raise ValueError(f"wave numbers must be >= 0, got {harmonics}")
+    with single_threaded_blas():
+        return _harmonic_buckling(model, load, harmonics, k)
+
+
+def _harmonic_buckling(model, load, harmonics, k):
     u1, _ = prebuckling(model)
     q0 = np.zeros(model.n_dof)
     forms = model.point_forms(q0)

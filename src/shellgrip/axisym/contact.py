@@ -26,14 +26,14 @@ whatever the deformation (the solid corner is not resolved by two mid-surfaces);
 (h + t) a film point of a perpendicular joint is already (h + t) / 2 clear of the shell.
 
 Penalty stiffness (an approximation, named): k = ``factor`` / ((h/2)/E_s + (t/2)/E_f), Pa/m,
-``factor`` times the through-thickness compliance of the two half layers in series (the
-stiffness of the real contact pair per unit area, small strain).  With the default factor
+``factor`` times the through-thickness stiffness of the two half layers in series (the
+small-strain normal stiffness per unit area of the real contact pair).  With the default factor
 10 a contact pressure p_c leaves a penetration p_c / k: for the default gripper
 (E_s = 1.125 MPa, E_f = 58.3 kPa, h = 1.3 mm, t = 1.2 mm: k = 9.2e8 Pa/m) at p_c ~ the
 cavity pressure at contact (1.8 kPa) that is 2e-6 m = 0.002 t; the largest penetration
 measured up to dVbar = -0.86 is 0.0034 t (tests/axisym/test_contact.py, docs/axisym.md).
-Larger
-factors reduce it further at the cost of a stiffer (worse-conditioned) Newton system.
+Larger factors reduce it further at the cost of a stiffer (worse-conditioned) Newton
+system.
 """
 
 from __future__ import annotations
@@ -236,12 +236,16 @@ class FilmShellContact:
         self._sgn = sgn[self._rows]
 
     # ---- geometry of the current state
-    def _points(self, q):
-        """Film points (P, 2), the projection (e, xi, interior) and the point data."""
+    def _points(self, q, far: float | None = None):
+        """Film points (P, 2), the projection (e, xi, interior) and the point data.
+
+        With ``far``: returns None when every film point is farther than ``far`` (m) from
+        the shell meridian (no projection needed).  The test uses the nearest shell Gauss
+        point: the distance to the curve is at least that distance minus the largest
+        spacing of consecutive Gauss points (any curve point lies within half of it)."""
         model = self.model
         qn = model.node_values(q)
         sh, fi = self.shell, self.film
-        Hs, *_ = model._hermite(sh, model._branch_nodes(sh, qn))
         Hf, *_ = model._hermite(fi, model._branch_nodes(fi, qn))
         Nf = self._const_f["Nf"]
         p = np.stack([np.sum(Nf * Hf[self._e_f, :4], -1), np.sum(Nf * Hf[self._e_f, 4:], -1)],
@@ -250,11 +254,17 @@ class FilmShellContact:
         jets = model.jets(q)[0][..., 0, :][..., [0, 2]].reshape(-1, 2)
         d2 = np.sum((p[:, None, :] - jets[None, :, :]) ** 2, -1)
         j = np.argmin(d2, axis=1)
+        dmin = float(np.sqrt(d2[np.arange(len(j)), j].min()))
+        if far is not None:
+            spacing = float(np.max(np.linalg.norm(np.diff(jets, axis=0), axis=1)))
+            if dmin - spacing > far:
+                return None
+        Hs, *_ = model._hermite(sh, model._branch_nodes(sh, qn))
         gx, _ = np.polynomial.legendre.leggauss(MERIDIAN_GAUSS)
         e, xi, interior = project_onto_meridian(p, Hs[:, :4], Hs[:, 4:], sh.L,
                                                 j // MERIDIAN_GAUSS,
                                                 0.5 * (gx[j % MERIDIAN_GAUSS] + 1.0))
-        return qn, e, xi, interior, float(np.sqrt(d2.min()))
+        return qn, e, xi, interior, dmin
 
     def _local(self, qn, e, xi, interior):
         """Per-point local DOFs U (P, 16), constants C and the nodal flat indices (P, 16)."""
@@ -315,11 +325,12 @@ class FilmShellContact:
         """Penalty energy (J), gradient (n_dof,) and Hessian (n_dof, n_dof) at state q.
 
         Returns exact zeros without calling JAX while every film point is farther than
-        1.5 (h + t) from the shell mid-surface (the penalty is inactive there)."""
+        (h + t) / 2 from the shell mid-surface (the penalty is inactive there)."""
         n = self.model.n_dof
-        qn, e, xi, interior, dmin = self._points(q)
-        if dmin > 1.5 * (self.h + self.t):
+        pts = self._points(q, far=0.5 * (self.h + self.t))
+        if pts is None:
             return 0.0, np.zeros(n), (np.zeros((n, n)) if hessian else None)
+        qn, e, xi, interior, _ = pts
         U, C, flat = self._local(qn, e, xi, interior)
         E, gl, Hl = _energy_jit(U, C, self.k, bool(hessian))
         P = self.n_points

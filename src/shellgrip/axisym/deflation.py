@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 
+from shellgrip.axisym._jit import single_threaded_blas
 from shellgrip.axisym.contact import FilmShellContact
 from shellgrip.axisym.mesh import gripper_mesh
 from shellgrip.axisym.model import AxisymModel, cholesky_banded
@@ -57,6 +58,10 @@ from shellgrip.solvers.newton import NewtonOptions, newton
 CSV_FIELDS = ("step", "dVbar", "P_Pa", "P_norm", "strain_energy_J", "iterations",
               "unstable_n", "equator_dr_m", "film_centre_dz_m", "contact_gap_m",
               "contact_force_N")
+
+
+#: path-following methods of :func:`gripper_deflation`
+METHODS = ("volume", "arclength")
 
 
 @dataclass(frozen=True)
@@ -76,6 +81,10 @@ class DeflationOptions:
         contact_factor: the penalty stiffness as a multiple of the through-thickness
             stiffness of the two half layers in series
             (:func:`shellgrip.axisym.contact.penalty_stiffness`).
+        method: ``"volume"`` (volume control: Newton at prescribed strokes) or
+            ``"arclength"`` (pseudo-arc-length in (q, P): traces pressure limit points and
+            volume snap-backs; steps ``10 step`` .. ``10 step_max`` in its metric).
+        max_steps: most arc-length steps.
     """
 
     to: float = 0.84
@@ -90,12 +99,16 @@ class DeflationOptions:
     stop_at_bifurcation: bool = False
     contact: bool = True
     contact_factor: float = 10.0
+    method: str = "volume"
+    max_steps: int = 2000
 
     def __post_init__(self):
         if not 0 < self.to < 1:
             raise ValueError(f"to (the stroke |dVbar|) must lie in (0, 1), got {self.to!r}")
         if any(int(n) < 1 for n in self.harmonics):
             raise ValueError(f"bifurcation harmonics must be >= 1, got {self.harmonics!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         if not self.contact_factor > 0:
             raise ValueError(f"contact_factor must be > 0, got {self.contact_factor!r}")
         if not 0 < self.step_min <= self.step <= self.step_max:
@@ -214,6 +227,15 @@ def contact_gap(model: AxisymModel, q) -> float:
 
 def gripper_deflation(design, options: DeflationOptions | None = None, *, out=None,
                       log=None, resume: bool = False) -> dict:
+    """Trace the axisymmetric deflation; see the module docstring and
+    :func:`_gripper_deflation` for the arguments and the result (BLAS kept to one thread:
+    :func:`shellgrip.axisym._jit.single_threaded_blas`)."""
+    with single_threaded_blas():
+        return _gripper_deflation(design, options, out=out, log=log, resume=resume)
+
+
+def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=None,
+                       log=None, resume: bool = False) -> dict:
     """Trace the axisymmetric deflation; see the module docstring.
 
     Args:
@@ -287,62 +309,45 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
     message = "reached the end of the stroke"
     completed = False
     t_checks = 0.0
+    harmonics = [int(k) for k in opt.harmonics]
+
+    def accept(y_old, t_old, y_new, t_new, iters):
+        """Check, record and log a converged point; True when the path should stop."""
+        nonlocal bifurcation, t_checks, message
+        unstable = []
+        pending = [k for k in harmonics if k not in crossings]
+        if opt.check_bifurcation and pending:
+            tc = time.perf_counter()
+            unstable = path.unstable_harmonics(y_new, pending)
+            if unstable and bifurcation is None:
+                bifurcation = _locate_bifurcation(path, y_old, t_old, y_new, t_new,
+                                                  unstable, opt.bisections)
+            P_mid = 0.5 * (path.split(y_old)[1] + path.split(y_new)[1])
+            for k in unstable:  # later harmonics: located to the step only
+                crossings[k] = {"n": k, "dVbar": -0.5 * (t_old + t_new),
+                                "P_Pa": P_mid, "P_norm": P_mid / path.Pscale,
+                                "dVbar_bracket": [-t_old, -t_new]}
+            if bifurcation is not None and bifurcation["n"] in unstable:
+                crossings[bifurcation["n"]] = {k: bifurcation[k] for k in (
+                    "n", "dVbar", "P_Pa", "P_norm", "dVbar_bracket")}
+            t_checks += time.perf_counter() - tc
+        row = record(y_new, t_new, iters, unstable)
+        if log is not None:
+            log(f"step {row['step']:4d}  dVbar = {row['dVbar']:+.4f}  P = {row['P_Pa']:9.3f} Pa"
+                f"  P_norm = {row['P_norm']:.4f}  iterations {iters}"
+                + (f"  unstable n = {unstable}" if unstable else ""))
+        if bifurcation is not None and opt.stop_at_bifurcation:
+            message = "stopped at the first bifurcation"
+            return True
+        return False
+
     try:
         if not rows:
             record(y, 0.0, 0, [])
-        prev_y, prev_target = y.copy(), target
-        dv = opt.step
-        harmonics = [int(k) for k in opt.harmonics]
-        while target < opt.to - 1e-12:
-            dv = min(dv, opt.to - target)
-            new_target = target + dv
-            # secant predictor from the last two converged points
-            if target > prev_target:
-                guess = y + (y - prev_y) * (dv / (target - prev_target))
-            else:
-                guess = y.copy()
-            res = path.solve_at(guess, new_target)
-            if not res.converged:
-                res = path.solve_at(y.copy(), new_target)
-            if not res.converged:
-                dv *= 0.5
-                if dv < opt.step_min:
-                    message = (f"no convergence at dVbar = {-new_target:.5f} "
-                               f"(residuals {' '.join(f'{r:.2e}' for r in res.residual_norms)}); "
-                               "smaller DeflationOptions.step_min or a finer mesh may help")
-                    break
-                continue
-            unstable = []
-            pending = [k for k in harmonics if k not in crossings]
-            if opt.check_bifurcation and pending:
-                tc = time.perf_counter()
-                unstable = path.unstable_harmonics(res.x, pending)
-                if unstable and bifurcation is None:
-                    bifurcation = _locate_bifurcation(path, y, target, res.x, new_target,
-                                                      unstable, opt.bisections)
-                P_mid = 0.5 * (path.split(y)[1] + path.split(res.x)[1])
-                for k in unstable:  # later harmonics: located to the step only
-                    crossings[k] = {"n": k, "dVbar": -0.5 * (target + new_target),
-                                    "P_Pa": P_mid, "P_norm": P_mid / path.Pscale,
-                                    "dVbar_bracket": [-target, -new_target]}
-                if bifurcation is not None and bifurcation["n"] in unstable:
-                    crossings[bifurcation["n"]] = {k: bifurcation[k] for k in (
-                        "n", "dVbar", "P_Pa", "P_norm", "dVbar_bracket")}
-                t_checks += time.perf_counter() - tc
-            prev_y, prev_target = y, target
-            y, target = res.x, new_target
-            row = record(y, target, res.iterations, unstable)
-            if log is not None:
-                log(f"step {row['step']:4d}  dVbar = {row['dVbar']:+.4f}  P = {row['P_Pa']:9.3f} Pa"
-                    f"  P_norm = {row['P_norm']:.4f}  iterations {res.iterations}"
-                    + (f"  unstable n = {unstable}" if unstable else ""))
-            if bifurcation is not None and opt.stop_at_bifurcation:
-                message = "stopped at the first bifurcation"
-                break
-            dv = min(opt.step_max, dv * (1.5 if res.iterations <= 3 else
-                                         (0.6 if res.iterations >= 7 else 1.0)))
+        if opt.method == "arclength":
+            completed, message = _trace_arclength(path, opt, y, target, accept, message)
         else:
-            completed = True
+            completed, message = _trace_volume(path, opt, y, target, accept, message)
     finally:
         if fh is not None:
             fh.close()
@@ -376,6 +381,151 @@ def gripper_deflation(design, options: DeflationOptions | None = None, *, out=No
         "timings_s": {"setup": t_setup - t_start, "bifurcation_checks": t_checks,
                       "total": time.perf_counter() - t_start},
     }
+
+
+def _trace_volume(path, opt, y, target, accept, message):
+    """Volume control: Newton at prescribed strokes, secant predictor, adaptive steps with
+    cut-back.  Returns (completed, message)."""
+    prev_y, prev_target = y.copy(), target
+    dv = opt.step
+    while target < opt.to - 1e-12:
+        dv = min(dv, opt.to - target)
+        new_target = target + dv
+        # secant predictor from the last two converged points
+        if target > prev_target:
+            guess = y + (y - prev_y) * (dv / (target - prev_target))
+        else:
+            guess = y.copy()
+        res = path.solve_at(guess, new_target)
+        if not res.converged:
+            res = path.solve_at(y.copy(), new_target)
+        if not res.converged:
+            dv *= 0.5
+            if dv < opt.step_min:
+                return False, (f"no convergence at dVbar = {-new_target:.5f} "
+                               f"(residuals {' '.join(f'{r:.2e}' for r in res.residual_norms)});"
+                               " smaller DeflationOptions.step_min or a finer mesh may help")
+            continue
+        stop = accept(y, target, res.x, new_target, res.iterations)
+        prev_y, prev_target = y, target
+        y, target = res.x, new_target
+        if stop:
+            return False, "stopped at the first bifurcation"
+        dv = min(opt.step_max, dv * (1.5 if res.iterations <= 3 else
+                                     (0.6 if res.iterations >= 7 else 1.0)))
+    return True, message
+
+
+def pressure_arclength(evaluate, q0, P0: float, *, P_scale: float, F_scale: float,
+                       x_scale, callback, volume_sense: float = -1.0, ds: float = 0.1,
+                       ds_max: float = 0.25, ds_min: float = 1e-5, max_steps: int = 2000,
+                       tol: float = 2e-8):
+    """Equilibria grad U + P grad V = 0 of a closed shell traced by pseudo-arc-length
+    continuation in (q, P) (:func:`shellgrip.solvers.continuation.arc_length`).
+
+    The pressure P (Pa, external, SPEC sign convention) is the load parameter and the
+    volume a result, so limit points in P (where pressure control snaps) and turning points
+    in V (snap-backs of a volume-controlled path) are both traced.
+
+    Args:
+        evaluate: q -> (grad U (n,), K (n, n), V (m^3), grad V (n,), Hess V (n, n)).
+        q0, P0: a converged equilibrium (the start).
+        P_scale: pressure unit of the load parameter lam = P / P_scale (Pa).
+        F_scale: force unit of the residual (N).
+        x_scale: (n,) typical magnitudes of the state; the metric is
+            ds^2 = |dq / x_scale|^2 + (dP / P_scale)^2.
+        callback: f(q, P, iterations) at each converged point (iterations: residual
+            evaluations since the previous point); returns True to stop.
+        volume_sense: -1 to start in the direction that removes volume (deflation), +1
+            to add it (inflation).
+        ds, ds_max, ds_min, max_steps, tol: step control and the corrector tolerance on the
+            scaled residual.
+
+    Returns:
+        the :class:`~shellgrip.solvers.continuation.ArcLengthResult`.
+    """
+    from shellgrip.solvers.continuation import ArcLengthOptions, arc_length
+
+    calls = [0]
+
+    def F(q, lam):
+        calls[0] += 1
+        gU, _, _, gV, _ = evaluate(q)
+        return (gU + lam * P_scale * gV) / F_scale
+
+    def F_x(q, lam):
+        _, K, _, _, HV = evaluate(q)
+        return (K + lam * P_scale * HV) / F_scale
+
+    def F_lam(q, lam):
+        return P_scale * evaluate(q)[3] / F_scale
+
+    def cb(q, lam, step):
+        stop = callback(q, lam * P_scale, calls[0])
+        calls[0] = 0
+        return stop
+
+    with single_threaded_blas():
+        q0 = np.array(q0, dtype=float)
+        lam0 = float(P0) / P_scale
+        dx = -np.linalg.solve(F_x(q0, lam0), F_lam(q0, lam0))
+        direction = 1.0 if volume_sense * (evaluate(q0)[3] @ dx) > 0 else -1.0
+        return arc_length(F, F_x, F_lam, q0, lam0, lam_end=math.copysign(1e12, direction),
+                          x_scale=x_scale, lam_scale=1.0, direction=direction, callback=cb,
+                          options=ArcLengthOptions(ds=ds, ds_min=ds_min, ds_max=ds_max,
+                                                   tol=tol, max_steps=max_steps, max_iter=14,
+                                                   target_iter=4))
+
+
+def _trace_arclength(path, opt, y, target, accept, message):
+    """The gripper by :func:`pressure_arclength`; the last point is corrected onto
+    dVbar = -``to`` by volume control.
+
+    Metric: x_scale = (R for displacements, 1 for stretches and rotations) * sqrt(n_dof)
+    (an RMS over the DOFs) and P in units of E hbar^3, steps from 10 ``step`` up to
+    10 ``step_max``.  Returns (completed, message)."""
+    n = path.n
+
+    def evaluate(q):
+        _, gU, K, V, gV, HV = path._eval(q)
+        return gU, K, V, gV, HV
+
+    def stroke(q):
+        return -(path._eval(q)[3] - path.Vref) / path.V0
+
+    state = {"y": y.copy(), "t": target, "done": False, "fail": None}
+
+    def callback(q, P, iterations):
+        t_new = stroke(q)
+        y_new = np.append(q, P)
+        if t_new >= opt.to - 1e-12:
+            # overshoot: correct onto the end of the stroke from the secant guess
+            w = (opt.to - state["t"]) / (t_new - state["t"])
+            res = path.solve_at(state["y"] + w * (y_new - state["y"]), opt.to)
+            if not res.converged:
+                state["fail"] = ("arc length: no convergence of the final volume-controlled "
+                                 f"point at dVbar = {-opt.to:.5f}")
+                return True
+            y_new, t_new = res.x, opt.to
+            state["done"] = True
+        stop = accept(state["y"], state["t"], y_new, t_new, iterations)
+        state["y"], state["t"] = y_new, t_new
+        return stop or state["done"]
+
+    ds = 10.0 * opt.step
+    res = pressure_arclength(evaluate, y[:n], float(y[n]), P_scale=path.Pscale,
+                             F_scale=path.Fscale,
+                             x_scale=path.model.state_scale(path.design.R) * math.sqrt(n),
+                             callback=callback, volume_sense=-1.0, ds=ds,
+                             ds_max=10.0 * opt.step_max, ds_min=ds * 1e-4,
+                             max_steps=opt.max_steps)
+    if state["fail"]:
+        return False, state["fail"]
+    if state["done"]:
+        return True, message
+    if res.message == "stopped by callback":
+        return False, "stopped at the first bifurcation"
+    return False, f"arc length stopped: {res.message}"
 
 
 def _locate_bifurcation(path, y_a, t_a, y_b, t_b, unstable, bisections):

@@ -23,7 +23,8 @@ def register(app: typer.Typer) -> None:
         stop_at_bifurcation: bool = typer.Option(False, help="stop at the first bifurcation."),
         mesh: str = typer.Option(None, help="SHELL,FILM meridian elements (axisym); "
                                  "equator nodes N, a multiple of 4 (shell)."),
-        method: str = typer.Option("dynamic", help="shell: dynamic (HHT) or arclength."),
+        method: str = typer.Option(None, help="shell: dynamic (HHT, default) or arclength; "
+                                   "axisym: volume (volume control, default) or arclength."),
         imperfection: str = typer.Option("0.01", help="shell: dome-mode amplitude / h, "
                                          "'none', or a mode file (.npz)."),
         step: float = typer.Option(0.01, help="first volume step in dVbar."),
@@ -48,7 +49,8 @@ def register(app: typer.Typer) -> None:
             from shellgrip.analysis.deflate3d import report_cli, run_cli
 
             log = None if quiet else (lambda s: echo(s, quiet=json_out))
-            summary = run_cli(design, to=to, method=method, imperfection=imperfection,
+            summary = run_cli(design, to=to, method=method or "dynamic",
+                              imperfection=imperfection,
                               mesh=mesh, out=out, log=log)
             if json_out:
                 emit_json(summary)
@@ -71,7 +73,7 @@ def register(app: typer.Typer) -> None:
                       harmonics=[n for n in parse_harmonics(harmonics) if n >= 1],
                       check_bifurcation=not no_bifurcation,
                       stop_at_bifurcation=stop_at_bifurcation, mesh=m, step=step,
-                      resume=resume, log=log)
+                      resume=resume, log=log, method=method or "volume")
         if json_out:
             emit_json(res.to_dict())
             return
