@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+from scipy.sparse.linalg import ArpackNoConvergence, eigs
 
 from shellgrip.axisym._jit import single_threaded_blas
 from shellgrip.axisym.model import AxisymModel, cholesky_banded
@@ -61,17 +61,18 @@ class HarmonicBuckling:
 
 
 def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
-                                dense: bool | None = None):
+                                dense: bool | None = None, v0: np.ndarray | None = None):
     """Smallest k real lambda > 0 with (A + lambda B) v = 0, A symmetric positive definite.
 
     mu = 1 / lambda are the largest-real-part eigenvalues of -A^-1 B: implicitly restarted
-    Arnoldi (ARPACK, ``scipy.sparse.linalg.eigs``) with one banded Cholesky factor of A,
-    falling back to dense QZ if it does not converge.
+    Arnoldi (ARPACK, ``scipy.sparse.linalg.eigs``) on the dense matrix -A^-1 B formed with
+    one banded Cholesky factor of A, falling back to dense QZ if it does not converge.
 
     Args:
         A: (N, N) SPD.  B: (N, N), symmetric or not.
         k: number of eigenvalues.
         dense: force the dense QZ solver (default: dense only for N <= 40).
+        v0: (N,) ARPACK starting vector (e.g. the mode of a neighbouring harmonic), or None.
 
     Returns:
         (lam (m,), V (N, m)) with m <= k: eigenvalues ascending and their vectors.
@@ -88,16 +89,24 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
     if dense is None:
         dense = N <= 40
     if not dense:
-        def matvec(x):
-            return -sla.cho_solve_banded((cb, False), B @ x, check_finite=False)
-
-        op = LinearOperator((N, N), matvec=matvec, dtype=float)
-        nev = min(k + 2, N - 2)
-        try:
-            mu, V = eigs(op, k=nev, which="LR", tol=1e-10,
-                         ncv=min(N - 1, max(2 * nev + 4, 12)), maxiter=20 * N)
-        except ArpackNoConvergence:
-            dense = True
+        # the operator -A^-1 B formed densely once (one banded solve with N right-hand
+        # sides, ~N^2 b flops): ARPACK's many matvecs are then plain BLAS products, not
+        # Python-level banded solves (the buckling loop's main cost before)
+        M = -sla.cho_solve_banded((cb, False), np.asarray(B), check_finite=False)
+        # nev = k Ritz values on a 12-vector Krylov space: 3-5x faster than nev = k + 2
+        # (benchmarks/bench_axisym.py) with the same 1e-10 tolerance; if the k
+        # largest-real-part values are not all real and positive (a complex pair), retry
+        # with k + 2 and keep the real ones
+        for nev in (min(k, N - 2), min(k + 2, N - 2)):
+            try:
+                mu, V = eigs(M, k=nev, which="LR", tol=1e-10, v0=v0,
+                             ncv=min(N - 1, max(2 * nev + 8, 12)), maxiter=20 * N)
+            except ArpackNoConvergence:
+                dense = True
+                break
+            good = (np.abs(mu.imag) <= 1e-6 * np.abs(mu.real)) & (mu.real > 0)
+            if good.sum() >= min(k, nev):
+                break
     if dense:
         mu, V = sla.eig(-B, A, check_finite=False)
         ok = np.isfinite(mu)

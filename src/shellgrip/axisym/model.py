@@ -256,18 +256,20 @@ def _element_transform(t, nrm, lam, e2):
 
 
 def _scatter_matrix(Ke, gidx, gsgn, n_dof):
-    """Dense (n_dof, n_dof) from element matrices (ne, k, k) and global indices (ne, k)."""
-    K = np.zeros((n_dof + 1, n_dof + 1))
+    """Dense (n_dof, n_dof) from element matrices (ne, k, k) and global indices (ne, k).
+
+    Summed with one ``np.bincount`` over the flattened (row, column) indices (several
+    times faster than ``np.add.at`` on these small matrices)."""
     g = np.where(gidx < 0, n_dof, gidx)
     Ks = Ke * gsgn[:, :, None] * gsgn[:, None, :]
-    np.add.at(K, (g[:, :, None], g[:, None, :]), Ks)
-    return K[:n_dof, :n_dof]
+    lin = (g[:, :, None] * (n_dof + 1) + g[:, None, :]).reshape(-1)
+    K = np.bincount(lin, weights=Ks.reshape(-1), minlength=(n_dof + 1) ** 2)
+    return K.reshape(n_dof + 1, n_dof + 1)[:n_dof, :n_dof]
 
 
 def _scatter_vector(fe, gidx, gsgn, n_dof):
-    f = np.zeros(n_dof + 1)
     g = np.where(gidx < 0, n_dof, gidx)
-    np.add.at(f, g, fe * gsgn)
+    f = np.bincount(g.reshape(-1), weights=(fe * gsgn).reshape(-1), minlength=n_dof + 1)
     return f[:n_dof]
 
 
@@ -311,6 +313,7 @@ class AxisymModel:
         self.branches = [_BranchData(b, offs[i]) for i, b in enumerate(mesh.branches)]
         self.index, self.sign, self.n_dof = mesh.dof_map(None)
         self._harm: dict[int, tuple] = {}
+        self._jet_maps: dict[tuple, tuple] = {}
         # n = 0 jet maps restricted to the meridian components (a, c): (ne, ng, 18, 8)
         self._B0 = []
         for bd in self.branches:
@@ -538,8 +541,11 @@ class AxisymModel:
         qn = self.node_values(q)
         fac = TWO_PI if n == 0 else math.pi
         mats = None
-        for bd, fl in zip(self.branches, forms, strict=True):
-            Bc, Bs = harmonic_jet_maps(bd.N, n)  # (ne, ng, 18, 12)
+        for bi, (bd, fl) in enumerate(zip(self.branches, forms, strict=True)):
+            key = (bi, n)
+            if key not in self._jet_maps:  # state-independent: computed once per n
+                self._jet_maps[key] = harmonic_jet_maps(bd.N, n)
+            Bc, Bs = self._jet_maps[key]  # (ne, ng, 18, 12)
             t, nrm, lam = _node_frames(bd, self._branch_nodes(bd, qn))
             local = bd.elem_nodes - bd.elem_nodes[0, 0]
             T = _element_transform(t, nrm, lam, local)
