@@ -5,16 +5,21 @@
 1. JIT compile time (first call) of the pointwise kernels, separately.
 2. Free-dome linear buckling, all harmonics 0..12, per design after warm-up (target 50 ms).
 3. The `study dome` grid, 20 hbar x 18 theta = 360 designs (target < 1 min).
-4. Gripper deflation to dVbar = -0.84 with bifurcation checks (target < 10 s).
+4. Gripper deflation to dVbar = -0.84 with bifurcation checks (target < 10 s), by volume
+   control and by arc length (same P-V curve and first bifurcation).
 5. The P_c/(E hbar^3) table at theta = 90 deg, follower and dead, vs VERIFICATION.md #3b.
 
-Timings depend on the machine: quote them with its load (the development box had 2
-cores shared by several users).
+6. Gripper deflation past contact (to dVbar = -0.86): penetration and contact force.
+
+Timings depend on the machine: every row gives the wall time and the CPU time of this
+process (time.process_time), and the load average (os.getloadavg) is printed at the start
+and the end (the development box had 2 cores shared by several users).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 
@@ -25,27 +30,43 @@ REF_3B_N2 = {(0.01, "dead"): 0.5324, (0.01, "follower"): 0.5591, (0.05, "dead"):
              (0.05, "follower"): 0.5136, (0.1, "dead"): 0.4563, (0.1, "follower"): 0.4683}
 
 
+class _Clock:
+    """Wall and CPU seconds of a block."""
+
+    def __enter__(self):
+        self.w, self.c = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall = time.perf_counter() - self.w
+        self.cpu = time.process_time() - self.c
+
+
+def _load() -> str:
+    return "load average " + " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
 def main(quick: bool = False) -> None:
     from shellgrip.analysis.buckle import buckle
     from shellgrip.design import Dome, GripperDesign
 
+    print(f"start: {_load()} ({os.cpu_count()} cores)")
     print("== 1. first call (JIT compile or persistent-cache load) ==")
-    t = time.perf_counter()
-    buckle(Dome.from_normalized(0.02), harmonics=[2], modes=1)
-    print(f"first buckle() call incl. compile: {time.perf_counter() - t:.2f} s")
+    with _Clock() as c:
+        buckle(Dome.from_normalized(0.02), harmonics=[2], modes=1)
+    print(f"first buckle() call incl. compile: wall {c.wall:.2f} s, CPU {c.cpu:.2f} s")
 
     print("\n== 2. free dome, harmonics 0..12, after warm-up ==")
-    print(f"{'hbar':>6} {'elements':>8} {'time (ms)':>10} {'n':>3} {'P_norm':>8}")
+    print(f"{'hbar':>6} {'elements':>8} {'wall ms':>8} {'CPU ms':>8} {'n':>3} {'P_norm':>8}")
     for hb in (0.005, 0.02, 0.1):
         d = Dome.from_normalized(hb)
         buckle(d, modes=1)
-        reps = 3
-        t = time.perf_counter()
-        for _ in range(reps):
-            r = buckle(d, modes=1)
-        ms = 1e3 * (time.perf_counter() - t) / reps
-        print(f"{hb:6.3f} {r.mesh['elements']:8d} {ms:10.1f} {r.lowest['n']:3d} "
-              f"{r.P_norm:8.4f}")
+        reps = 5
+        with _Clock() as c:
+            for _ in range(reps):
+                r = buckle(d, modes=1)
+        print(f"{hb:6.3f} {r.mesh['elements']:8d} {1e3 * c.wall / reps:8.1f} "
+              f"{1e3 * c.cpu / reps:8.1f} {r.lowest['n']:3d} {r.P_norm:8.4f}")
 
     print("\n== 5. P_c/(E hbar^3) at theta = 90 deg (lowest n), error vs #3b (n = 2) ==")
     print(f"{'hbar':>6} {'load':>9} {'n':>3} {'P_norm':>8} {'#3b':>8} {'error %':>8}")
@@ -63,22 +84,40 @@ def main(quick: bool = False) -> None:
     nh, nt = (5, 6) if quick else (20, 18)
     hbars = np.linspace(0.005, 0.1, nh)
     thetas = np.linspace(10, 180, nt)
-    t = time.perf_counter()
-    rows = dome_study(hbars, np.radians(thetas))
-    dt = time.perf_counter() - t
-    print(f"{len(rows)} designs in {dt:.1f} s ({1e3 * dt / len(rows):.0f} ms per design)")
+    with _Clock() as c:
+        rows = dome_study(hbars, np.radians(thetas))
+    els = [r["elements"] for r in rows]
+    print(f"{len(rows)} designs ({min(els)}-{max(els)} elements) in wall {c.wall:.1f} s, "
+          f"CPU {c.cpu:.1f} s ({1e3 * c.cpu / len(rows):.0f} ms CPU per design)")
 
     print("\n== 4. gripper deflation to dVbar = -0.84 with bifurcation checks ==")
     from shellgrip.analysis.deflate import deflate
+    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
 
-    t = time.perf_counter()
-    res = deflate(GripperDesign(), to=0.84)
-    dt = time.perf_counter() - t
-    print(f"{len(res.dVbar)} points, {dt:.1f} s total "
-          f"(setup {res.timings_s['setup']:.1f} s, checks {res.timings_s['bifurcation_checks']:.1f}"
-          f" s); first bifurcation {res.first_bifurcation}")
+    deflate(GripperDesign(), to=0.02)  # warm-up (kernels traced / loaded from the cache)
+    for method in ("volume", "arclength"):
+        with _Clock() as c:
+            res = deflate(GripperDesign(), to=0.84, method=method)
+        print(f"{method:>9}: {len(res.dVbar)} points, wall {c.wall:.1f} s, CPU {c.cpu:.1f} s "
+              f"(checks {res.timings_s['bifurcation_checks']:.1f} s wall); first bifurcation "
+              f"n = {res.first_bifurcation['n']} at dVbar = {res.first_bifurcation['dVbar']:.4f}"
+              f", P_norm = {res.first_bifurcation['P_norm']:.4f}; P_norm(-0.84) = "
+              f"{res.P_norm[-1]:.4f}")
+
+    print("\n== 6. default gripper past contact (dVbar -0.86), default mesh, no checks ==")
+    print(f"{'contact':>8} {'points':>6} {'wall s':>7} {'contact at':>10} {'min gap/t':>9} "
+          f"{'force N':>8} {'P_norm':>8}")
+    d = GripperDesign()
+    for on in (True, False):
+        with _Clock() as c:
+            r = gripper_deflation(d, DeflationOptions(to=0.86, check_bifurcation=False,
+                                                      contact=on))
+        cs = r["contact_start"]["dVbar"] if r["contact_start"] else math.nan
+        print(f"{str(on):>8} {len(r['dVbar']):6d} {c.wall:7.1f} {cs:10.4f} "
+              f"{r['contact_gap_m'].min() / d.t:9.4f} {r['contact_force_N'][-1]:8.3f} "
+              f"{r['P_norm'][-1]:8.4f}")
+    print(f"end: {_load()}")
 
 
 if __name__ == "__main__":
     main(quick="--quick" in sys.argv)
-    _ = math

@@ -167,8 +167,8 @@ def _harmonic_buckling(model, load, harmonics, k):
     for F, d in zip(forms, dQ, strict=True):
         per_branch.append([F["Q"], d + F["Kp"]] if load == "follower" else [F["Q"], d])
     out = []
-    for n in harmonics:
-        A, B = model.harmonic_matrices(q0, n, per_branch)
+    for n, (A, B) in zip(harmonics, model.harmonic_matrices_many(q0, harmonics, per_branch),
+                         strict=True):
         lam, V = lowest_positive_eigenvalues(A, B, k)
         modes = np.stack([_mode_amplitudes(model, n, V[:, i]) for i in range(V.shape[1])]) \
             if V.shape[1] else np.zeros((0, model.mesh.n_nodes, 3))

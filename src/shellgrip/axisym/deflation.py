@@ -174,8 +174,9 @@ class GripperPath:
         forms = self.model.point_forms(q)
         per_branch = [[F["Q"] + P * F["HV"]] for F in forms]
         bad = []
-        for n in harmonics:
-            (A,) = self.model.harmonic_matrices(q, n, per_branch)
+        harmonics = [int(n) for n in harmonics]
+        mats = self.model.harmonic_matrices_many(q, harmonics, per_branch)
+        for n, (A,) in zip(harmonics, mats, strict=True):
             try:
                 cholesky_banded(A)
             except sla.LinAlgError:

@@ -228,6 +228,34 @@ def harmonic_jet_maps(N: np.ndarray, n: int):
     return Bc, Bs
 
 
+def harmonic_jet_coefficients(N: np.ndarray):
+    """The jet maps of :func:`harmonic_jet_maps` for n >= 1 as polynomials in n.
+
+    Bc(n) = Cc[0] + n Cc[1] + n^2 Cc[2] and Bs(n) likewise (the phi-derivatives bring one
+    factor n each), so that every harmonic's matrix is a polynomial of degree 4 in n whose
+    five coefficient matrices are assembled once for all n.
+
+    Returns:
+        Cc, Cs: (3, ..., 18, 12) each.
+    """
+    N0, N1, N2 = N[..., 0, :], N[..., 1, :], N[..., 2, :]
+    shape = (3,) + N.shape[:-2] + (18, 12)
+    Cc = np.zeros(shape)
+    Cs = np.zeros(shape)
+    V, S_, P, SS, SP, PP = range(6)
+    for comp in range(3):
+        row, col = comp * 6, slice(comp * 4, comp * 4 + 4)
+        main, other = (Cc, Cs) if comp != 1 else (Cs, Cc)
+        sgn = -1.0 if comp != 1 else 1.0
+        main[0, ..., row + V, col] = N0
+        main[0, ..., row + S_, col] = N1
+        main[0, ..., row + SS, col] = N2
+        main[2, ..., row + PP, col] = -N0
+        other[1, ..., row + P, col] = sgn * N0
+        other[1, ..., row + SP, col] = sgn * N1
+    return Cc, Cs
+
+
 def _node_frames(bd: _BranchData, qn: np.ndarray):
     """Current unit tangent, unit normal (n_nodes, 2) and stretch (n_nodes,) at nodes."""
     eps, beta = qn[:, 2], qn[:, 3]
@@ -537,34 +565,70 @@ class AxisymModel:
             One (n_dof_n, n_dof_n) matrix per form, the circumferential integral (pi, or
             2 pi for n = 0) included.
         """
-        index, sign, nd = self.harmonic_dofs(n)
+        return self.harmonic_matrices_many(q, [n], forms)[0]
+
+    def harmonic_matrices_many(self, q, harmonics, forms):
+        """:meth:`harmonic_matrices` for several wave numbers at once (a list, one entry
+        per n, of the per-form matrices).
+
+        For n >= 1 the element matrices are polynomials of degree 4 in n
+        (:func:`harmonic_jet_coefficients`): their five coefficients are formed once per
+        form and combined per n (round-off-level differences from forming each n apart).
+        """
+        harmonics = [int(n) for n in harmonics]
         qn = self.node_values(q)
-        fac = TWO_PI if n == 0 else math.pi
-        mats = None
+        per_n: dict[int, list] = {}
         for bi, (bd, fl) in enumerate(zip(self.branches, forms, strict=True)):
-            key = (bi, n)
-            if key not in self._jet_maps:  # state-independent: computed once per n
-                self._jet_maps[key] = harmonic_jet_maps(bd.N, n)
-            Bc, Bs = self._jet_maps[key]  # (ne, ng, 18, 12)
             t, nrm, lam = _node_frames(bd, self._branch_nodes(bd, qn))
             local = bd.elem_nodes - bd.elem_nodes[0, 0]
-            T = _element_transform(t, nrm, lam, local)
-            Bc = np.matmul(Bc, T[:, None])
-            Bs = np.matmul(Bs, T[:, None])
-            gi, gs = self._gidx(bd, index, sign)
-            wt = fac * bd.w
-            out = []
-            ne, ng = wt.shape
-            Bcw = (Bc * wt[..., None, None]).reshape(ne, ng * 18, 12)
-            Bsw = (Bs * wt[..., None, None]).reshape(ne, ng * 18, 12)
-            for F in fl:
-                FBc = np.matmul(F, Bc).reshape(ne, ng * 18, 12)
-                FBs = np.matmul(F, Bs).reshape(ne, ng * 18, 12)
-                Ke = (np.matmul(Bcw.transpose(0, 2, 1), FBc)
-                      + np.matmul(Bsw.transpose(0, 2, 1), FBs))
-                out.append(_scatter_matrix(Ke, gi, gs, nd))
-            mats = out if mats is None else [m + o for m, o in zip(mats, out, strict=True)]
-        return mats
+            T = _element_transform(t, nrm, lam, local)[:, None]  # (ne, 1, 12, 12)
+            ne, ng = bd.w.shape
+            coeffs = None
+            for n in harmonics:
+                index, sign, nd = self.harmonic_dofs(n)
+                gi, gs = self._gidx(bd, index, sign)
+                if n == 0:
+                    key = (bi, 0)
+                    if key not in self._jet_maps:  # state-independent: once per model
+                        self._jet_maps[key] = harmonic_jet_maps(bd.N, 0)
+                    Bc, _ = self._jet_maps[key]
+                    Bc = np.matmul(Bc, T)
+                    Bcw = (Bc * (TWO_PI * bd.w)[..., None, None]).reshape(ne, ng * 18, 12)
+                    Kes = [np.matmul(Bcw.transpose(0, 2, 1),
+                                     np.matmul(F, Bc).reshape(ne, ng * 18, 12)) for F in fl]
+                else:
+                    if coeffs is None:
+                        coeffs = self._harmonic_coefficients(bi, bd, T, fl)
+                    Kes = [sum(float(n) ** k * Pk[k] for k in range(5)) for Pk in coeffs]
+                out = [_scatter_matrix(Ke, gi, gs, nd) for Ke in Kes]
+                prev = per_n.get(n)
+                per_n[n] = out if prev is None else [m + o for m, o in
+                                                     zip(prev, out, strict=True)]
+        return [per_n[n] for n in harmonics]
+
+    def _harmonic_coefficients(self, bi, bd, T, fl):
+        """Per form, the coefficients P_k (k = 0..4, each (ne, 12, 12)) of the n >= 1
+        element matrices sum_k n^k P_k (pi and the quadrature weights included)."""
+        key = (bi, "coef")
+        if key not in self._jet_maps:
+            self._jet_maps[key] = harmonic_jet_coefficients(bd.N)
+        Cc, Cs = self._jet_maps[key]
+        ne, ng = bd.w.shape
+        wt = (math.pi * bd.w)[..., None, None]
+        Bc = [np.matmul(Cc[i], T) for i in range(3)]
+        Bs = [np.matmul(Cs[i], T) for i in range(3)]
+        Bcw = [(b * wt).reshape(ne, ng * 18, 12).transpose(0, 2, 1) for b in Bc]
+        Bsw = [(b * wt).reshape(ne, ng * 18, 12).transpose(0, 2, 1) for b in Bs]
+        out = []
+        for F in fl:
+            FBc = [np.matmul(F, b).reshape(ne, ng * 18, 12) for b in Bc]
+            FBs = [np.matmul(F, b).reshape(ne, ng * 18, 12) for b in Bs]
+            P = [np.zeros((ne, 12, 12)) for _ in range(5)]
+            for i in range(3):
+                for j in range(3):
+                    P[i + j] += np.matmul(Bcw[i], FBc[j]) + np.matmul(Bsw[i], FBs[j])
+            out.append(P)
+        return out
 
 
 def bandwidth(A: np.ndarray) -> int:
