@@ -1,4 +1,4 @@
-"""The shell obstacle course of VERIFICATION.md (#5-#8), as plain functions.
+"""The shell obstacle course of VERIFICATION.md (#3b, #5-#11), as plain functions.
 
 Each ``*_case(n)`` builds the problem on a mesh of resolution ``n``, solves it and returns
 a :class:`BenchmarkResult`.  The reference values and tolerances come from
@@ -186,6 +186,8 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (free_dome_case, dict(hbar=0.01, load="follower", n_circ=32)),
             (free_dome_case, dict(hbar=0.01, load="dead", n_circ=32)),
             (cantilever_case, dict(nx=16, ny=2, steps=6)),
+            (pullout_cylinder_case, dict(n_circ=12, n_len=8)),
+            (slit_annulus_case, dict(n_r=6, n_c=30, tolerance=0.07)),
         ]
     else:
         jobs = [
@@ -193,7 +195,9 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (scordelis_lo_case, dict(n=32)),
             (pinched_cylinder_case, dict(n=48)),
             (cantilever_case, dict(nx=32, ny=4, steps=8)),
-            (sze_hemisphere_case, dict(n=24, steps=10)),
+            (sze_hemisphere_case, dict(n=32, steps=10)),
+            (pullout_cylinder_case, dict(n_circ=36, n_len=24)),
+            (slit_annulus_case, dict(n_r=16, n_c=128)),
         ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=96))
              for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
     out = []
@@ -375,7 +379,7 @@ def slit_annulus_case(n_r: int = 10, n_c: int = 80, lam_end: float = 1.0,
     forces = np.zeros((len(edge), 3))
     forces[:, 2] = P * (Ro - Ri) * wts / wts.sum()
     f = point_loads(model, edge, forces)
-    opt = options or ArcLengthOptions(dlam0=0.05, ds_max=4.0, dlam_max=0.1, target_iter=8,
+    opt = options or ArcLengthOptions(dlam0=0.02, ds_max=8.0, dlam_max=0.1, target_iter=8,
                                       max_iter=20)
     path = solve_arc_length(model, f, lam_end, options=opt, log=log)
     if not path.completed:
