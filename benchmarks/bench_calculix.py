@@ -6,10 +6,14 @@ quadratic quadrilateral shells (S8R; ccx expands them to 20-node bricks) written
 generator below, a *BUCKLE step about the linear state under a 1 Pa external pressure
 (*DLOAD P: dead load, ccx's *BUCKLE has no follower load stiffness), clamped polar hole
 edge, free base.  shellgrip runs ``buckle(dome, solver="shell", load=...)`` on its own
-triangle meshes.  Reference: VERIFICATION.md #3b (Sanders-Koiter shell of revolution,
-nu = 0.4998, 2 deg clamped hole), interpolated to hbar = 0.02 for the table's error
-column only as a guide (the #3b table has hbar = 0.01 and 0.05); the converged value of
-each solver is its finest mesh.
+triangle meshes.  Two error columns: against each solver's finest mesh (its converged
+value), and against VERIFICATION.md #3b (Sanders-Koiter shell of revolution, nu =
+0.4998, 2 deg clamped hole) interpolated linearly in hbar between its 0.01 and 0.05 rows
+-- only a guide at hbar = 0.02 (the 3D and finite-strain differences are O(hbar)).
+
+Material for ccx: linear elastic with the dome's small-strain E and nu = 0.4998 (the
+S8R expansion into C3D20R bricks takes it without locking: the n = 2 factor changes by
+0.3 % from 64x16 to 128x32).
 
 Run:  python benchmarks/bench_calculix.py [--quick] [--hbar 0.02]
 Skips the CalculiX part with a message when ``ccx`` is not on PATH.
@@ -177,15 +181,27 @@ def main() -> None:
                   flush=True)
     print(f"\nfree hemisphere hbar = {args.hbar}, nu = {dome.material.nu} (ccx nu = {nu}), "
           f"R = {dome.R * 1e3:g} mm, 2 deg clamped hole; lowest n = 2 P_c/(E hbar^3)")
-    print(f"{'solver':24s} {'mesh':>14s} {'DOFs':>8s} {'P_c/(E hbar^3)':>15s} "
-          f"{'vs finest':>9s} {'wall_s':>7s} {'cpu_s':>7s}")
     finest = {}
     for solver, *_rest in rows:
         finest[solver] = [r for r in rows if r[0] == solver][-1][3]
+    ref3b = {ld: _interp_3b(args.hbar, ld) for ld in ("dead", "follower")}
+    print(f"#3b interpolated to hbar = {args.hbar}: dead {ref3b['dead']:.4f}, follower "
+          f"{ref3b['follower']:.4f}")
+    print(f"{'solver':24s} {'mesh':>14s} {'DOFs':>8s} {'P_c/(E hbar^3)':>15s} "
+          f"{'vs finest':>9s} {'vs #3b':>8s} {'wall_s':>7s} {'cpu_s':>7s}")
     for solver, mesh, nd, p, wall, cpu in rows:
         err = p / finest[solver] - 1
+        e3 = p / ref3b["follower" if "follower" in solver else "dead"] - 1
         print(f"{solver:24s} {mesh:>14s} {nd:8d} {p:15.5f} {100 * err:+8.2f}% "
-              f"{wall:7.2f} {cpu:7.2f}")
+              f"{100 * e3:+7.2f}% {wall:7.2f} {cpu:7.2f}")
+
+
+def _interp_3b(hbar: float, load: str) -> float:
+    """VERIFICATION.md #3b n = 2 value, linear in hbar between 0.01 and 0.05."""
+    from shellgrip.shell.benchmarks import FREE_DOME_N2_REF
+
+    a, b = FREE_DOME_N2_REF[(0.01, load)], FREE_DOME_N2_REF[(0.05, load)]
+    return a + (b - a) * (hbar - 0.01) / 0.04
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """3D shell benchmarks: free-hemisphere buckling convergence and timing, Newton-step cost
-against DOFs, peak memory; CalculiX side by side when ``ccx`` is installed.
+against DOFs, peak memory (the CalculiX comparison is benchmarks/bench_calculix.py).
 
 Run:  python benchmarks/bench_shell.py [--quick] [--max-dofs 100000]
 Prints tables (numbers quoted in docs/shell-formulation.md).
@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import math
 import resource
-import shutil
 import time
 
 import numpy as np
@@ -77,9 +76,7 @@ def main() -> None:
     ensure_x64()
     sizes = [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]
     buckling_convergence(0.02, sizes, "follower")
-    if shutil.which("ccx") is None:
-        print("\nCalculiX comparison skipped: `ccx` is not installed "
-              "(apt-get install calculix-ccx)")
+    print("\n(CalculiX side by side: python benchmarks/bench_calculix.py)")
     # ndof ~ 6 x nodes ~ 6 x 0.64 n^2 / 4 for the hemisphere ring mesh
     steps = [n for n in (64, 128, 192, 256, 320, 400) if 6 * 0.16 * n * n * 1.6 <= args.max_dofs]
     newton_step_cost(steps[:3] if args.quick else steps)
