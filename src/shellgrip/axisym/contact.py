@@ -177,11 +177,15 @@ def project_onto_meridian(p, Hr, Hz, L, e0, xi0, iterations: int = 30):
         dphi = np.where(dphi > 0.1 * np.sum(y1 * y1, -1), dphi, np.sum(y1 * y1, -1))
         step = -phi / dphi / L[e]
         xi_new = xi + step
-        down = (xi_new < -1e-12) & (e > 0)
-        up = (xi_new > 1 + 1e-12) & (e < ne - 1)
+        # converged: xi to 1e-10 of an element (far below anything physical), or held at
+        # an end of the meridian (the valve or the joint) with the minimum beyond it
+        conv = ((np.abs(step) < 1e-10) | ((e == 0) & (xi_new <= 0.0))
+                | ((e == ne - 1) & (xi_new >= 1.0)))
+        down = (xi_new < -1e-12) & (e > 0) & ~conv
+        up = (xi_new > 1 + 1e-12) & (e < ne - 1) & ~conv
         e = np.where(down, e - 1, np.where(up, e + 1, e))
         xi = np.where(down, 1.0, np.where(up, 0.0, np.clip(xi_new, 0.0, 1.0)))
-        if np.all(np.abs(step) < 1e-13) and not np.any(down | up):
+        if np.all(conv):
             break
     interior = ~(((e == 0) & (xi <= 0.0)) | ((e == ne - 1) & (xi >= 1.0)))
     return e, xi, interior

@@ -51,7 +51,7 @@ import scipy.linalg as sla
 from shellgrip.axisym._jit import single_threaded_blas
 from shellgrip.axisym.contact import FilmShellContact
 from shellgrip.axisym.mesh import gripper_mesh
-from shellgrip.axisym.model import AxisymModel, cholesky_banded
+from shellgrip.axisym.model import AxisymModel, bandwidth, cholesky_banded
 from shellgrip.solvers.continuation import bordered_matrix
 from shellgrip.solvers.newton import NewtonOptions, newton
 
@@ -133,6 +133,7 @@ class GripperPath:
         self.Vref = self.model.volume_derivatives(q0)[0]
         self.n = self.model.n_dof
         self._cache = None
+        self._band: dict[int, int] = {}
 
     def split(self, y):
         return y[: self.n], float(y[self.n])
@@ -177,8 +178,10 @@ class GripperPath:
         harmonics = [int(n) for n in harmonics]
         mats = self.model.harmonic_matrices_many(q, harmonics, per_branch)
         for n, (A,) in zip(harmonics, mats, strict=True):
+            if n not in self._band:  # the half-bandwidth depends on the layout only
+                self._band[n] = bandwidth(A)
             try:
-                cholesky_banded(A)
+                cholesky_banded(A, self._band[n])
             except sla.LinAlgError:
                 bad.append(int(n))
         return bad
@@ -254,7 +257,8 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
         ``first_bifurcation`` ({dVbar, P_Pa, P_norm, n} or None), ``bifurcations`` (the
         first loss of stability of every harmonic, in the order met, located to the volume
         step), ``first_limit_point`` ({dVbar, P_Pa, P_norm} or None), ``contact_start``
-        ({dVbar, P_Pa} or None); ``completed``, ``message``, ``mesh``, ``V0_m3``,
+        ({dVbar, P_Pa, dVbar_bracket} or None: the first point with a non-positive gap);
+        ``completed``, ``message``, ``mesh``, ``V0_m3``,
         ``timings_s``.
     """
     opt = options or DeflationOptions()
@@ -360,7 +364,10 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
     hit = np.nonzero(gaps <= 0)[0]
     if len(hit):
         i = hit[0]
-        contact = {"dVbar": float(dVbar[i]), "P_Pa": float(P[i])}
+        # the first path point with a non-positive gap; the bracket says how well the path
+        # steps locate it
+        contact = {"dVbar": float(dVbar[i]), "P_Pa": float(P[i]),
+                   "dVbar_bracket": [float(dVbar[max(i - 1, 0)]), float(dVbar[i])]}
     return {
         "dVbar": dVbar, "P_Pa": P, "P_norm": P / path.Pscale,
         "equator_dr_m": np.array([r["equator_dr_m"] for r in rows]),

@@ -342,6 +342,7 @@ class AxisymModel:
         self.index, self.sign, self.n_dof = mesh.dof_map(None)
         self._harm: dict[int, tuple] = {}
         self._jet_maps: dict[tuple, tuple] = {}
+        self._kcache: dict = {}
         # n = 0 jet maps restricted to the meridian components (a, c): (ne, ng, 18, 8)
         self._B0 = []
         for bd in self.branches:
@@ -426,16 +427,35 @@ class AxisymModel:
         k = index.shape[1]
         return (index[bd.elem_nodes].reshape(-1, 2 * k), sign[bd.elem_nodes].reshape(-1, 2 * k))
 
+    # ---- pointwise kernels of the last state (a Newton iteration, the stability check and
+    # the recorded row evaluate the same converged state: the kernels run once for it)
+    def _kernel(self, q, which: str):
+        """Per branch, the pointwise kernel outputs at state q: ``"energy"`` -> (W, grad,
+        Hessian), ``"volume"`` -> (V, grad, Hessian, Kp, area), numpy, flat over points."""
+        key = np.asarray(q, dtype=float).tobytes()
+        if self._kcache.get("key") != key:
+            self._kcache = {"key": key, "jets": self.jets(q)}
+        if which not in self._kcache:
+            out = []
+            for bd, jet in zip(self.branches, self._kcache["jets"], strict=True):
+                flat = jet.reshape(-1, 6, 3)
+                if which == "energy":
+                    res = _points_energy(flat, bd.ref_jet.reshape(-1, 6, 3), bd.h,
+                                         bd.material, self.nxi)
+                else:
+                    res = _points_volume_and_load(flat)
+                out.append(tuple(np.asarray(v) for v in res))
+            self._kcache[which] = out
+        return self._kcache[which]
+
     # ---- energy
     def energy_derivatives(self, q, hessian: bool = True):
         """Strain energy (J), gradient (n_dof,) and Hessian (n_dof, n_dof) at state q."""
         qn = self.node_values(q)
         E, g = 0.0, np.zeros(self.n_dof)
         K = np.zeros((self.n_dof, self.n_dof)) if hessian else None
-        for bd, jet, B in zip(self.branches, self.jets(q), self._B0, strict=True):
-            W, gd, Qd = (np.asarray(v) for v in _points_energy(
-                jet.reshape(-1, 6, 3), bd.ref_jet.reshape(-1, 6, 3),
-                bd.h, bd.material, self.nxi))
+        for bd, (W, gd, Qd), B in zip(self.branches, self._kernel(q, "energy"), self._B0,
+                                      strict=True):
             ne, ng = bd.w.shape
             wt = TWO_PI * bd.w
             E += float(np.sum(wt * W.reshape(ne, ng)))
@@ -456,9 +476,8 @@ class AxisymModel:
         """
         qn = self.node_values(q)
         V, g, H = 0.0, np.zeros(self.n_dof), np.zeros((self.n_dof, self.n_dof))
-        for bd, jet, B in zip(self.branches, self.jets(q), self._B0, strict=True):
-            v, gv, hv, _, _ = (np.asarray(x) for x in _points_volume_and_load(
-                jet.reshape(-1, 6, 3)))
+        for bd, (v, gv, hv, _, _), B in zip(self.branches, self._kernel(q, "volume"),
+                                            self._B0, strict=True):
             ne, ng = bd.w.shape
             wt = TWO_PI * bd.w
             V += float(np.sum(wt * v.reshape(ne, ng)))
@@ -503,12 +522,9 @@ class AxisymModel:
         """Per branch, pointwise forms at the Gauss points of state q, each (ne, ng, 18, 18):
         ``{"Q": energy Hessian, "HV": volume Hessian, "Kp": unit follower load stiffness}``."""
         out = []
-        for bd, jet in zip(self.branches, self.jets(q), strict=True):
+        for bd, (_, _, Q), (_, _, HV, Kp, _) in zip(self.branches, self._kernel(q, "energy"),
+                                                    self._kernel(q, "volume"), strict=True):
             ne, ng = bd.w.shape
-            flat = jet.reshape(-1, 6, 3)
-            _, _, Q = _points_energy(flat, bd.ref_jet.reshape(-1, 6, 3), bd.h,
-                                     bd.material, self.nxi)
-            _, _, HV, Kp, _ = _points_volume_and_load(flat)
             out.append({k: np.asarray(v).reshape(ne, ng, 18, 18)
                         for k, v in (("Q", Q), ("HV", HV), ("Kp", Kp))})
         return out
@@ -543,14 +559,8 @@ class AxisymModel:
 
     def point_forms_Q(self, q):
         """Per branch: the pointwise energy Hessian Q (ne, ng, 18, 18) at state q."""
-        out = []
-        for bd, jet in zip(self.branches, self.jets(q), strict=True):
-            ne, ng = bd.w.shape
-            _, _, Q = _points_energy(jet.reshape(-1, 6, 3),
-                                     bd.ref_jet.reshape(-1, 6, 3), bd.h,
-                                     bd.material, self.nxi)
-            out.append(np.asarray(Q).reshape(ne, ng, 18, 18))
-        return out
+        return [Q.reshape(*bd.w.shape, 18, 18)
+                for bd, (_, _, Q) in zip(self.branches, self._kernel(q, "energy"), strict=True)]
 
     def harmonic_matrices(self, q, n: int, forms):
         """Assemble pointwise forms into harmonic-n matrices.
