@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.sparse.linalg import ArpackNoConvergence, eigs
+from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
 from shellgrip.axisym._jit import single_threaded_blas
 from shellgrip.axisym.model import AxisymModel, cholesky_banded
@@ -65,8 +65,8 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
     """Smallest k real lambda > 0 with (A + lambda B) v = 0, A symmetric positive definite.
 
     mu = 1 / lambda are the largest-real-part eigenvalues of -A^-1 B: implicitly restarted
-    Arnoldi (ARPACK, ``scipy.sparse.linalg.eigs``) on the dense matrix -A^-1 B formed with
-    one banded Cholesky factor of A, falling back to dense QZ if it does not converge.
+    Arnoldi (ARPACK, ``scipy.sparse.linalg.eigs``) with one banded Cholesky factor of A
+    (LAPACK dpbtrs per matvec), falling back to dense QZ if it does not converge.
 
     Args:
         A: (N, N) SPD.  B: (N, N), symmetric or not.
@@ -89,10 +89,18 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
     if dense is None:
         dense = N <= 40
     if not dense:
-        # the operator -A^-1 B formed densely once (one banded solve with N right-hand
-        # sides, ~N^2 b flops): ARPACK's many matvecs are then plain BLAS products, not
-        # Python-level banded solves (the buckling loop's main cost before)
-        M = -sla.cho_solve_banded((cb, False), np.asarray(B), check_finite=False)
+        # matvec -A^-1 B x with LAPACK's banded Cholesky solve called directly (dpbtrs):
+        # the scipy wrapper's per-call checks cost more than the solve at N ~ 150, and
+        # forming -A^-1 B densely (N right-hand sides) costs more than ARPACK's ~40 matvecs
+        dpbtrs = sla.lapack.dpbtrs
+
+        def matvec(x):
+            y, info = dpbtrs(cb, B @ x, lower=0)
+            if info != 0:
+                raise sla.LinAlgError(f"dpbtrs failed (info {info})")
+            return -y
+
+        M = LinearOperator((N, N), matvec=matvec, dtype=float)
         # nev = k Ritz values on a 12-vector Krylov space: 3-5x faster than nev = k + 2
         # (benchmarks/bench_axisym.py) with the same 1e-10 tolerance; if the k
         # largest-real-part values are not all real and positive (a complex pair), retry
