@@ -41,6 +41,22 @@ THICKNESS_GAUSS = 3
 
 TWO_PI = 2.0 * math.pi
 
+#: DOF numberings by mesh structure (see :func:`_dof_map`)
+_DOF_MAPS: dict = {}
+
+
+def _dof_map(mesh: MeridianMesh, n):
+    """``mesh.dof_map(n)``, memoised: the numbering depends only on the mesh's structure
+    (node counts, kinds, ends, joints), so every mesh of the same structure shares it (a
+    dome study builds one model per design).  The arrays are read-only."""
+    key = (tuple((b.n_nodes, b.kind, b.start, b.end) for b in mesh.branches), mesh.joints, n)
+    if key not in _DOF_MAPS:
+        index, sign, count = mesh.dof_map(n)
+        index.flags.writeable = False
+        sign.flags.writeable = False
+        _DOF_MAPS[key] = (index, sign, count)
+    return _DOF_MAPS[key]
+
 
 # --------------------------------------------------------------------------- element data
 
@@ -69,12 +85,12 @@ class _BranchData:
         gx, gw = np.polynomial.legendre.leggauss(MERIDIAN_GAUSS)
         xi = 0.5 * (gx + 1.0)
         L = np.diff(S)
-        N0 = np.empty((ne, MERIDIAN_GAUSS, 4))
-        N1 = np.empty_like(N0)
-        N2 = np.empty_like(N0)
-        for e in range(ne):
-            N0[e], N1[e], N2[e] = _hermite(xi, L[e])
-        self.N = np.stack([N0, N1, N2], axis=2)  # (ne, ng, 3, 4)
+        # _hermite for all elements at once: the unit-length shapes scaled per element
+        H1, dH1, d2H1 = _hermite(xi, 1.0)
+        scale = np.stack([np.ones(ne), L, np.ones(ne), L], -1)[:, None, :]  # (ne, 1, 4)
+        Lc = L[:, None, None]
+        self.N = np.stack([H1[None] * scale, dH1[None] * scale / Lc,
+                           d2H1[None] * scale / Lc**2], axis=2)  # (ne, ng, 3, 4)
         self.w = 0.5 * gw[None, :] * L[:, None]  # (ne, ng) weights in S (m)
         # isoparametric reference: the Hermite interpolant of the exact nodal positions and
         # unit tangents (O(L^4) from the exact curve), so that q = 0 is exactly strain-free
@@ -339,7 +355,7 @@ class AxisymModel:
         self.nxi = int(thickness_points)
         offs = mesh.node_offsets()
         self.branches = [_BranchData(b, offs[i]) for i, b in enumerate(mesh.branches)]
-        self.index, self.sign, self.n_dof = mesh.dof_map(None)
+        self.index, self.sign, self.n_dof = _dof_map(mesh, None)
         self._harm: dict[int, tuple] = {}
         self._jet_maps: dict[tuple, tuple] = {}
         self._kcache: dict = {}
@@ -515,7 +531,7 @@ class AxisymModel:
     def harmonic_dofs(self, n: int):
         """(index, sign, n_dof) of the harmonic-n layout (see MeridianMesh.dof_map)."""
         if n not in self._harm:
-            self._harm[n] = self.mesh.dof_map(n)
+            self._harm[n] = _dof_map(self.mesh, n)
         return self._harm[n]
 
     def point_forms(self, q):
