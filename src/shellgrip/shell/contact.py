@@ -1,9 +1,10 @@
-"""Film-shell proximity of the deformed gripper: contact *detection* (not enforcement).
+"""Film-shell proximity of the deformed gripper: contact detection and penalty contact.
 
-At large deflation the film bulges into the cavity until it meets the shell.  This module
-measures, for every film vertex, its signed distance to the shell's deformed mid-surface
-minus the half-thicknesses of both, the *gap* (m): positive while the two surfaces are
-apart, zero when their faces touch, negative when they overlap.
+At large deflation the film bulges into the cavity until it meets the shell, and the
+collapsing shell lobes come together.  :func:`film_shell_gap` measures, for every film
+vertex, its signed distance to the shell's deformed mid-surface minus the half-thicknesses
+of both, the *gap* (m): positive while the two surfaces are apart, zero when their faces
+touch, negative when they overlap.
 
 Method: for each film vertex, the nearest shell triangles by centroid (a k-d tree over
 the shell triangles, ``k`` candidates) are tested with an exact point-triangle distance d.
@@ -11,12 +12,14 @@ The side comes from the offset along the closest triangle's normal (outward from
 cavity): on the cavity side the gap is d - (h + t)/2; a vertex that has passed through the
 shell has gap -(d + (h + t)/2).
 
-This is a monitor: the deflation reports the first increment with a non-positive gap, and
-results past it are flagged.  Enforcing the contact (penalty or barrier forces) is not
-implemented.
+:class:`PenaltyContact` enforces frictionless contact (node-to-surface penalty, see its
+docstring); the monitor above reports how well it holds.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,6 +62,30 @@ def _point_triangle(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray):
     return out
 
 
+def _vertex_normals(x: np.ndarray, tri: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3) area-weighted unit vertex normals of triangles ``tri`` at positions ``x``."""
+    cr = np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]])
+    vn = np.zeros((n, 3))
+    for k in range(3):
+        np.add.at(vn, tri[:, k], cr)
+    norm = np.linalg.norm(vn, axis=1, keepdims=True)
+    return vn / np.where(norm > 0, norm, 1.0)
+
+
+def _barycentric(q, a, b, c) -> np.ndarray:
+    """(k, 3) barycentric coordinates of points q in triangles (a, b, c), all (k, 3)."""
+    e1, e2, r = b - a, c - a, q - a
+    g11 = np.einsum("ij,ij->i", e1, e1)
+    g12 = np.einsum("ij,ij->i", e1, e2)
+    g22 = np.einsum("ij,ij->i", e2, e2)
+    r1 = np.einsum("ij,ij->i", r, e1)
+    r2 = np.einsum("ij,ij->i", r, e2)
+    det = g11 * g22 - g12 * g12
+    l1 = (g22 * r1 - g12 * r2) / det
+    l2 = (g11 * r2 - g12 * r1) / det
+    return np.stack([1.0 - l1 - l2, l1, l2], axis=1)
+
+
 def film_shell_gap(points: np.ndarray, triangles: np.ndarray, part: np.ndarray, h: float,
                    t: float, k: int = 8) -> np.ndarray:
     """(n_film_only,) gap (m) of every film vertex that is not a shell vertex.
@@ -96,3 +123,277 @@ def film_shell_gap(points: np.ndarray, triangles: np.ndarray, part: np.ndarray, 
     half = 0.5 * (h + t)
     # cavity side (offset < 0): the faces are apart by d - half; passed through: negative
     return np.where(offset <= 0, d - half, -(d + half))
+
+
+#: candidate master triangles per slave in the soft minimum
+NEAREST = 6
+
+
+def _pair_energy_kernels():
+    """Jitted, slave-vmapped (energy, gradient (3 + 9 K,), Hessian) of one slave's contact
+    with its K = :data:`NEAREST` nearest master triangles.
+
+    Input per slave: ``xs`` (3 + 9 K,) = slave p then the K triangles' vertices, ``mask``
+    (K,) 1 for real candidates, weight ``w`` (N/m), clearance ``c`` (m), side ``sigma``
+    (+-1) and smoothing length ``eps`` (m).  The distance to the master surface is the
+    soft minimum d = -eps log sum_k exp(-d_k / eps) of the exact point-triangle distances
+    d_k (face, edge or vertex region), smooth where the nearest triangle changes (the
+    plain minimum has a kink there, on which Newton cycles); d_min - eps log K <= d <=
+    d_min.  E = w / 2 * g^2, g = c + sigma d."""
+    import jax
+    import jax.numpy as jnp
+
+    def seg(p, a, b):
+        ab = b - a
+        u = jnp.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0)
+        r = p - a - u * ab
+        return jnp.sqrt(r @ r + 1e-300)
+
+    def tri_distance(p, t):
+        a, b, cc = t[0], t[1], t[2]
+        e1, e2 = b - a, cc - a
+        n = jnp.cross(e1, e2)
+        n = n / jnp.sqrt(n @ n)
+        s = (p - a) @ n
+        r = p - a - s * n
+        g11, g12, g22 = e1 @ e1, e1 @ e2, e2 @ e2
+        det = g11 * g22 - g12 * g12
+        l1 = (g22 * (r @ e1) - g12 * (r @ e2)) / det
+        l2 = (g11 * (r @ e2) - g12 * (r @ e1)) / det
+        inside = (l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1)
+        d_edges = jnp.minimum(jnp.minimum(seg(p, a, b), seg(p, b, cc)), seg(p, cc, a))
+        return jnp.where(inside, jnp.abs(s), d_edges)
+
+    def energy(xs, mask, w, c, sigma, eps):
+        p = xs[:3]
+        tris = xs[3:].reshape(-1, 3, 3)
+        dk = jax.vmap(lambda t: tri_distance(p, t))(tris)
+        dk = jnp.where(mask > 0, dk, dk + 1e3 * c)
+        dmin = jax.lax.stop_gradient(jnp.min(dk))
+        d = dmin - eps * jnp.log(jnp.sum(jnp.exp(-(dk - dmin) / eps)))
+        g = c + sigma * d
+        return 0.5 * w * g ** 2
+
+    grad = jax.grad(energy)
+    return (jax.jit(jax.vmap(energy)), jax.jit(jax.vmap(grad)),
+            jax.jit(jax.vmap(jax.hessian(energy))))
+
+
+_KERNELS = None
+
+
+def _kernels():
+    global _KERNELS
+    if _KERNELS is None:
+        _KERNELS = _pair_energy_kernels()
+    return _KERNELS
+
+
+@dataclass(frozen=True)
+class ContactGroup:
+    """Slave vertices against master triangles with one clearance.
+
+    Attributes:
+        slaves: (k,) vertex indices.
+        masters: (j,) triangle indices (into the mesh's triangles).
+        clearance: (m) distance between the mid-surfaces at touching faces (half the sum
+            of the two thicknesses).
+        name: label for reports (``"film-shell"``, ...).
+    """
+
+    slaves: np.ndarray
+    masters: np.ndarray
+    clearance: float
+    name: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class PenaltyContact:
+    """Frictionless node-to-surface penalty contact between parts of one closed mesh.
+
+    For a slave vertex p and its nearest master triangle (exact point-triangle distance d,
+    so the distance to the master surface is continuous as p moves across triangles), the
+    overlap is g = c + sign(s) d, with s = (p - a) . n the side along the triangle's
+    outward unit normal (the sides that meet face the cavity, so a vertex approaching from
+    inside has s < 0 and g = c - d) and c the clearance (half-thicknesses).
+    Active pairs (0 < g < 2 c) store
+
+        E_c = (k A_p / 2) g^2,
+
+    k (Pa/m) the penalty stiffness (contact pressure per metre of overlap) and A_p the
+    slave's lumped reference area (a third of its triangles).  A contact pressure p_c then
+    leaves an overlap p_c / k: with the default k = E_soft / t_min (the softer material's
+    Young modulus over the smaller thickness) a 1 kPa contact pressure on the default
+    gripper overlaps 0.02 mm, 2 % of the film thickness.
+
+    Approximations (named): the soft minimum over the nearest triangles (below),
+    node-to-surface only (master
+    vertices do not see slave triangles unless a second group says so), pairs re-selected
+    at every evaluation (the tangent is exact for a fixed active set).  Master triangles
+    whose reference centroid lies within ``exclusion`` of a slave's reference position are
+    never paired with it (neighbours, and the joint where film and shell meet).  The
+    distance is a soft minimum over the nearest :data:`NEAREST` triangles with smoothing
+    length ``smoothing * c`` (see :func:`_pair_energy_kernels`).
+    """
+
+    groups: tuple
+    stiffness: float
+    area: np.ndarray
+    reference: np.ndarray
+    triangles: np.ndarray
+    exclusion: float
+    candidates: int = 12
+    smoothing: float = 0.02
+    _ref_centroids: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if not (math.isfinite(self.stiffness) and self.stiffness > 0):
+            raise ValueError(f"contact stiffness must be > 0 Pa/m, got {self.stiffness!r}")
+        object.__setattr__(self, "_ref_centroids",
+                           self.reference[self.triangles].mean(axis=1))
+
+    def pairs(self, x: np.ndarray):
+        """Active slaves at deformed positions ``x`` (n, 3): (slave (k,), candidate
+        triangles (k, NEAREST) (padded with the nearest), mask (k, NEAREST), overlap
+        (k,) m (with the soft-minimum distance), clearance (k,) m, side sigma (k,))."""
+        from scipy.spatial import cKDTree
+
+        K = NEAREST
+        out = []
+        for g in self.groups:
+            tri = self.triangles[g.masters]
+            P = x[tri]
+            tree = cKDTree(P.mean(axis=1))
+            kk = min(self.candidates, len(g.masters))
+            reach = g.clearance * 2.0 + float(np.max(np.linalg.norm(P[:, 1] - P[:, 0],
+                                                                    axis=1)))
+            _, cand = tree.query(x[g.slaves], k=kk, distance_upper_bound=reach)
+            cand = np.asarray(cand).reshape(len(g.slaves), kk)
+            ok = cand < len(g.masters)
+            si = np.repeat(np.arange(len(g.slaves)), kk)[ok.ravel()]
+            ci = cand.ravel()[ok.ravel()]
+            if si.size == 0:
+                continue
+            slave = g.slaves[si]
+            mt = g.masters[ci]
+            far = np.linalg.norm(self.reference[slave] - self._ref_centroids[mt], axis=1) \
+                > self.exclusion
+            slave, mt = slave[far], mt[far]
+            if slave.size == 0:
+                continue
+            a, b, c = (x[self.triangles[mt, k]] for k in range(3))
+            q = _point_triangle(x[slave], a, b, c)
+            d = np.linalg.norm(x[slave] - q, axis=1)
+            # the side from the master's vertex normals interpolated at the closest
+            # point: continuous across triangles (a face normal flips between the
+            # triangles around a master vertex), so sigma changes only where d = 0
+            vn = _vertex_normals(x, tri, len(x))
+            lam = _barycentric(q, a, b, c)
+            nq = np.einsum("ik,ikj->ij", lam, vn[self.triangles[mt]])
+            sigma = np.where(np.einsum("ij,ij->i", x[slave] - q, nq) > 0, 1.0, -1.0)
+            near = d < 3.0 * g.clearance
+            slave, mt, d, sigma = slave[near], mt[near], d[near], sigma[near]
+            if slave.size == 0:
+                continue
+            order = np.lexsort((d, slave))
+            slave, mt, d, sigma = slave[order], mt[order], d[order], sigma[order]
+            starts = np.flatnonzero(np.r_[True, slave[1:] != slave[:-1]])
+            counts = np.diff(np.r_[starts, slave.size])
+            rank = np.arange(slave.size) - np.repeat(starts, counts)
+            cand_t = np.repeat(mt[starts][:, None], K, axis=1)
+            mask = np.zeros((starts.size, K))
+            dk = np.full((starts.size, K), np.inf)
+            row = np.repeat(np.arange(starts.size), counts)
+            use = rank < K
+            cand_t[row[use], rank[use]] = mt[use]
+            mask[row[use], rank[use]] = 1.0
+            dk[row[use], rank[use]] = d[use]
+            # activation on the same soft-minimum overlap the energy uses (continuity)
+            eps = self.smoothing * g.clearance
+            dmin = dk[:, 0]
+            dsoft = dmin - eps * np.log(np.sum(np.exp(-(dk - dmin[:, None]) / eps), axis=1))
+            gap0 = g.clearance + sigma[starts] * dsoft
+            active = (gap0 > 0) & (gap0 < 2.0 * g.clearance)
+            if not np.any(active):
+                continue
+            out.append((slave[starts][active], cand_t[active], mask[active], gap0[active],
+                        np.full(active.sum(), g.clearance), sigma[starts][active]))
+        if not out:
+            e = np.zeros(0, np.int64)
+            return (e, np.zeros((0, K), np.int64), np.zeros((0, K)), np.zeros(0),
+                    np.zeros(0), np.zeros(0))
+        return tuple(np.concatenate(v) for v in zip(*out, strict=True))
+
+    def _evaluate(self, x, which):
+        import jax.numpy as jnp
+
+        slave, cand, mask, gap0, c, sigma = self.pairs(x)
+        if len(slave) == 0:
+            return None, None, gap0, np.zeros(0)
+        verts = np.column_stack([slave, self.triangles[cand].reshape(len(slave), -1)])
+        xs = x[verts].reshape(len(slave), -1)
+        w = self.stiffness * self.area[slave]
+        m = 1 << int(np.ceil(np.log2(len(w))))  # padded batches: few compiled shapes
+        pad = m - len(w)
+
+        def padded(v, fill):
+            return jnp.asarray(np.concatenate([v, np.repeat(fill[None], pad, 0)]))
+
+        args = (padded(xs, xs[0]), padded(mask, mask[0]), padded(w, np.zeros(())),
+                padded(c, c[:1][0]), padded(sigma, np.ones(())),
+                padded(self.smoothing * c, self.smoothing * c[:1][0]))
+        return verts, np.asarray(_kernels()[which](*args))[: len(w)], gap0, w
+
+    def energy(self, x: np.ndarray) -> float:
+        """Contact energy (J) at deformed positions ``x`` (n, 3)."""
+        _, e, _, _ = self._evaluate(x, 0)
+        return 0.0 if e is None else float(np.sum(e))
+
+    def forces_and_stiffness(self, x: np.ndarray):
+        """(gradient (3 n,) N, Hessian (3 n, 3 n) CSR N/m, summary dict) at ``x`` (n, 3).
+
+        The summary has ``pairs`` (active slaves), ``max_overlap_m`` and ``force_N`` (the
+        total normal contact force, sum of k A g)."""
+        import scipy.sparse as sp
+
+        n3 = 3 * len(x)
+        verts, g, gap0, w = self._evaluate(x, 1)
+        summary = {"pairs": int(len(gap0)),
+                   "max_overlap_m": float(gap0.max()) if len(gap0) else 0.0,
+                   "force_N": float(np.sum(w * gap0))}
+        if g is None:
+            return np.zeros(n3), sp.csr_matrix((n3, n3)), summary
+        _, H, _, _ = self._evaluate(x, 2)
+        nd = verts.shape[1] * 3
+        dofs = (3 * verts[:, :, None] + np.arange(3)).reshape(-1, nd)
+        grad = np.bincount(dofs.ravel(), g.ravel(), minlength=n3)
+        rows = np.repeat(dofs, nd, axis=1).ravel()
+        cols = np.tile(dofs, (1, nd)).ravel()
+        K = sp.csr_matrix((H.ravel(), (rows, cols)), shape=(n3, n3))
+        return grad, K, summary
+
+
+def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float,
+                    self_contact: bool = True) -> PenaltyContact:
+    """The gripper's contact groups: film vertices against shell triangles and shell
+    vertices against film triangles (clearance (h + t) / 2), and, with ``self_contact``,
+    shell vertices against shell triangles (clearance h: the lobes meeting).  The
+    exclusion radius is three times the larger of the longest edge and h + t."""
+    part = np.asarray(part)
+    tri = mesh.triangles
+    shell_t = np.flatnonzero(part == 0)
+    film_t = np.flatnonzero(part == 1)
+    shell_v = np.unique(tri[shell_t])
+    film_v = np.setdiff1d(np.unique(tri[film_t]), shell_v)
+    shell_only = np.setdiff1d(shell_v, np.unique(tri[film_t]))
+    groups = [ContactGroup(film_v, shell_t, 0.5 * (h + t), "film-shell"),
+              ContactGroup(shell_only, film_t, 0.5 * (h + t), "shell-film")]
+    if self_contact:
+        groups.append(ContactGroup(shell_only, shell_t, h, "shell-shell"))
+    areas = mesh.triangle_areas()
+    lumped = np.zeros(mesh.n_points)
+    for k in range(3):
+        np.add.at(lumped, tri[:, k], areas / 3.0)
+    edge = float(mesh.edge_lengths().max())
+    return PenaltyContact(tuple(groups), stiffness, lumped, np.array(mesh.points),
+                          np.array(tri), 3.0 * max(edge, h + t))

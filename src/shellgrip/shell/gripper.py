@@ -285,6 +285,8 @@ class GripperModel:
         mass: (ndof,) lumped mass (kg) per DOF; zero on the edge-angle DOFs.
         V0: enclosed volume of ``mesh`` (m^3): the reference of dVbar.
         resolution: the :class:`GripperMesh` used.
+        contact: a :class:`~shellgrip.shell.contact.PenaltyContact` added to the internal
+            forces and tangent (None: surfaces may pass through each other).
     """
 
     design: object
@@ -295,6 +297,7 @@ class GripperModel:
     mass: np.ndarray
     V0: float
     resolution: GripperMesh = field(default_factory=GripperMesh)
+    contact: object = None
 
     @property
     def equator(self) -> np.ndarray:
@@ -339,9 +342,26 @@ class GripperModel:
                 (S @ H @ S.T).tocsr())
 
     def internal(self, u_free):
-        """(f_int (n_free,), K (n_free, n_free) CSR) of the shell at the free DOFs."""
+        """(f_int (n_free,), K (n_free, n_free) CSR) of the shell at the free DOFs, with
+        the penalty contact forces and stiffness when ``contact`` is set."""
         d = self.full(u_free)
-        return self.shell.gradient(d)[self.shell.free], self.shell.hessian(d)
+        f, K = self.shell.gradient(d)[self.shell.free], self.shell.hessian(d)
+        if self.contact is not None:
+            gc, Kc, _ = self.contact.forces_and_stiffness(self.shell.deformed_points(d))
+            if Kc.nnz:
+                S = self._vertex_selector
+                f = f + S @ gc
+                K = (K + S @ Kc @ S.T).tocsr()
+        return f, K
+
+    def contact_state(self, u_free) -> dict:
+        """Contact summary at ``u_free``: ``pairs``, ``max_overlap_m``, ``force_N``
+        (zeros without contact), and ``energy_J``."""
+        if self.contact is None:
+            return {"pairs": 0, "max_overlap_m": 0.0, "force_N": 0.0, "energy_J": 0.0}
+        x = self.points(u_free)
+        _, _, summary = self.contact.forces_and_stiffness(x)
+        return {**summary, "energy_J": self.contact.energy(x)}
 
     def strain_energy(self, u_free) -> float:
         return self.shell.strain_energy(self.full(u_free))
@@ -398,7 +418,9 @@ def shell_material_for_kernels(material, incompressible: bool = True):
 
 def gripper_model(design, resolution: GripperMesh = GripperMesh(),
                   imperfection=None, n_thickness: int = 3,
-                  incompressible_shell: bool = True, crease: str = "joint") -> GripperModel:
+                  incompressible_shell: bool = True, crease: str = "joint",
+                  contact: bool = True, contact_stiffness: float | None = None,
+                  self_contact: bool = True) -> GripperModel:
     """Build the discrete gripper of ``design``.
 
     Args:
@@ -416,6 +438,10 @@ def gripper_model(design, resolution: GripperMesh = GripperMesh(),
             tan(phi) about the 45 degree rest tilt, whose d tan/d phi = 2 doubles the
             curvature per rotation on both sides of the crease (too stiff: kept for
             comparison, docs/deflation.md).
+        contact: frictionless penalty contact film-shell, shell-film and (with
+            ``self_contact``) shell-shell (:func:`shellgrip.shell.contact.gripper_contact`).
+        contact_stiffness: penalty stiffness k (Pa/m); default the softer material's
+            Young modulus over the smaller thickness.
     """
     if crease not in ("joint", "tan"):
         raise ValueError(f"crease must be 'joint' or 'tan', got {crease!r}")
@@ -447,4 +473,12 @@ def gripper_model(design, resolution: GripperMesh = GripperMesh(),
     if not (V0 > 0 and math.isfinite(V0)):
         raise ValueError(f"gripper mesh encloses a non-positive volume {V0!r} m^3: "
                          "check its orientation")
-    return GripperModel(design, mesh, perfect, part, shell, mass, V0, r)
+    pen = None
+    if contact:
+        from shellgrip.shell.contact import gripper_contact
+
+        k = contact_stiffness
+        if k is None:
+            k = min(design.shell.E, design.film.E) / min(design.h, design.t)
+        pen = gripper_contact(mesh, part, design.h, design.t, k, self_contact)
+    return GripperModel(design, mesh, perfect, part, shell, mass, V0, r, pen)

@@ -1,0 +1,127 @@
+"""Penalty contact (shellgrip.shell.contact.PenaltyContact): derivatives and enforcement.
+
+A clamped film disk is pushed by pressure towards a thicker clamped disk a gap g0 above
+it.  Without contact its centre travels past the upper disk; with contact the film stops
+at the clearance (half the sum of the thicknesses) below the upper disk, which it pushes
+up, the overlap staying below p / k (the penalty's own estimate for a contact pressure at
+most the applied one).
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from shellgrip.materials import ECOFLEX_00_30, IncompressibleNeoHookean
+from shellgrip.mesh.core import merge_meshes
+from shellgrip.mesh.generators import disk_mesh
+from shellgrip.shell.contact import ContactGroup, PenaltyContact
+from shellgrip.shell.loads import follower_pressure_load, follower_pressure_stiffness
+from shellgrip.shell.model import ShellModel, Supports
+
+R, T, G0 = 0.02, 1.0e-3, 3.0e-3
+
+
+def _setup(stiff_thickness=2e-3):
+    low = disk_mesh(R, 16, 4, z=0.0, normal_sign=-1.0)
+    up = disk_mesh(R, 16, 4, z=G0, normal_sign=1.0)
+    mesh = merge_meshes(low, up)
+    n_low = low.n_points
+    tri_up = np.flatnonzero(mesh.triangles.min(axis=1) >= n_low)
+    tri_low = np.setdiff1d(np.arange(mesh.n_triangles), tri_up)
+    thick = np.where(np.isin(np.arange(mesh.n_triangles), tri_up), stiff_thickness, T)
+    # one material: the stiff disk gets its stiffness from its thickness (bending ~ h^3)
+    model = ShellModel(mesh, ECOFLEX_00_30, thick, Supports(clamped=mesh.node_sets["rim"]))
+    film_v = np.setdiff1d(np.unique(mesh.triangles[tri_low]), mesh.node_sets["rim"])
+    clearance = 0.5 * (T + stiff_thickness)
+    area = np.zeros(mesh.n_points)
+    for k in range(3):
+        np.add.at(area, mesh.triangles[:, k], mesh.triangle_areas() / 3.0)
+    k_pen = ECOFLEX_00_30.E / T
+    contact = PenaltyContact((ContactGroup(film_v, tri_up, clearance, "film-plate"),),
+                             k_pen, area, np.array(mesh.points), np.array(mesh.triangles),
+                             exclusion=0.0)
+    return model, contact, tri_low, clearance
+
+
+def _solve(model, contact, tri_low, p, use_contact):
+    d = np.zeros(model.ndof)
+    free = model.free
+    n3 = 3 * model.mesh.n_points
+    def residual(d, p_k, with_tangent):
+        r = model.gradient(d) - follower_pressure_load(model, d, p_k, tri_low)
+        K = None
+        if with_tangent:
+            K = model.hessian(d) - follower_pressure_stiffness(model, d, p_k, tri_low)
+        if use_contact:
+            gc, Kc, _ = contact.forces_and_stiffness(model.deformed_points(d))
+            r = r.copy()
+            r[:n3] += gc
+            if with_tangent:
+                K = K + _restrict(Kc, model, free)
+        return r[free], K
+
+    for p_k in np.geomspace(0.5, p, 20):  # a flat film is very soft at first
+        r, K = residual(d, p_k, True)
+        for _ in range(40):
+            step = spla.spsolve(K.tocsc(), -r)
+            # residual backtracking: a Newton step can switch many contacts on or off
+            alpha = 1.0
+            while True:
+                trial = d.copy()
+                trial[free] += alpha * step
+                r_new, _ = residual(trial, p_k, False)
+                if np.linalg.norm(r_new) < np.linalg.norm(r) or alpha < 1e-3:
+                    break
+                alpha *= 0.5
+            d = trial
+            if np.linalg.norm(alpha * step) < 1e-12 + 1e-9 * np.linalg.norm(d[free]):
+                break
+            r, K = residual(d, p_k, True)
+        else:
+            raise AssertionError(f"no convergence at p = {p_k}")
+    return d
+
+
+def _restrict(Kc, model, free):
+    import scipy.sparse as sp
+
+    n3 = Kc.shape[0]
+    full = sp.block_diag([Kc, sp.csr_matrix((model.ndof - n3, model.ndof - n3))]).tocsr()
+    return full[free][:, free]
+
+
+def test_contact_derivatives_match_finite_differences():
+    model, contact, _, c = _setup()
+    rng = np.random.default_rng(3)
+    x = np.array(model.mesh.points)
+    lower = x[:, 2] < 1e-9
+    x[lower, 2] += G0 - c + 0.3 * c * rng.random(lower.sum())  # overlapping by 0..0.3 c
+    x += 1e-5 * rng.standard_normal(x.shape)
+    g, K, summary = contact.forces_and_stiffness(x)
+    assert summary["pairs"] > 10
+    dx = 1e-6 * rng.standard_normal(x.shape)
+    eps = 1e-3
+    ep, em = contact.energy(x + eps * dx), contact.energy(x - eps * dx)
+    assert (ep - em) / (2 * eps) == pytest.approx(g @ dx.ravel(), rel=1e-6)
+    gp = contact.forces_and_stiffness(x + eps * dx)[0]
+    gm = contact.forces_and_stiffness(x - eps * dx)[0]
+    np.testing.assert_allclose((gp - gm) / (2 * eps), K @ dx.ravel(), rtol=1e-5,
+                               atol=1e-8 * np.abs(K @ dx.ravel()).max())
+
+
+def test_film_stops_at_the_plate():
+    model, contact, tri_low, c = _setup()
+    p = 40.0  # Pa: drives the free film centre past the plate (about 2 g0)
+    free_run = _solve(model, contact, tri_low, p, use_contact=False)
+    assert model.displacements(free_run)[0, 2] > G0 - 0.5 * c  # deep into the upper disk
+    d = _solve(model, contact, tri_low, p, use_contact=True)
+    x = model.deformed_points(d)
+    _, _, _, overlap, _, _ = contact.pairs(x)
+    assert len(overlap) > 0
+    # contact pressure <= p, so the overlap <= p / k (plus the plate's own give)
+    assert overlap.max() < 1.5 * p / contact.stiffness
+    assert overlap.max() < 0.05 * c
+    # the film centre stays below the (deformed) upper disk's underside face
+    top = int(np.argmin(np.linalg.norm(model.mesh.points - [0.0, 0.0, G0], axis=1)))
+    assert x[top, 2] > G0  # the upper disk was pushed up: the contact carries load
+    assert x[0, 2] < x[top, 2] - c + 0.05 * c
