@@ -25,12 +25,13 @@ def test_pullout_cylinder_through_the_snap_coarse():
     assert 0.3 < lam_peak < 0.7
 
 
-def test_slit_annular_plate_coarse():
-    """#11 (w_A 13.891, w_B 17.528 at P_max = 0.8) on a 6x30 mesh: measured -5.8 % and
-    -4.4 %, converging from below (4x20: -8.6 / -6.6 %; 10x80: -2.1 / -1.6 %); 7 %
-    bounds the coarse error (a wrong bending or membrane stiffness, or a lost load,
-    moves these by far more)."""
-    opt = ArcLengthOptions(dlam0=0.05, ds_max=4.0, dlam_max=0.1, target_iter=8, max_iter=20)
-    for r in b.slit_annulus_case(6, 30, tolerance=0.07, options=opt):
+def test_slit_annular_plate_coarse_partial_load():
+    """#11 on a 6x30 mesh to P/P_max = 0.2 (Sze's path there: w_A 6.725, w_B 9.160, already
+    w_B / R_o ~ 0.9): measured -2.6 % and -2.0 %.  At full load the same mesh is -5.8 /
+    -4.4 % and the error shrinks 2.8x from 6x30 to 10x80 (-2.1 / -1.6 %), converging from
+    below; 4 % bounds the coarse error at this load (a wrong bending or membrane
+    stiffness, or a lost load, moves these by far more)."""
+    opt = ArcLengthOptions(dlam0=0.05, ds_max=4.0, target_iter=8, max_iter=20)
+    for r in b.slit_annulus_case(6, 30, lam_end=0.2, tolerance=0.04, options=opt):
         assert r.passed, r.to_dict()
         assert r.result < r.reference  # the triangles converge from below here

@@ -358,7 +358,8 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
     The arc length measures vertex displacements only (m); the edge-angle DOFs (rad) get
     weight 0, so the two units are not mixed.  Each corrector iteration assembles the
     tangent once and factorises it with SuperLU (diagonal pivots; threshold pivoting when
-    the solve is not accurate, as can happen on the unstable branch past a limit point).
+    the solve is not accurate (relative residual > 1e-5), as can happen on the unstable branch
+    past a limit point).
 
     Args:
         model: the :class:`~shellgrip.shell.model.ShellModel`.
@@ -394,9 +395,11 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
 
 
 def _accurate_factor(K):
-    """SuperLU solve with diagonal pivots, checked: when a solve's relative residual
-    exceeds 1e-8 (a tiny pivot on an indefinite tangent), refactorise with threshold
-    pivoting and use that from then on."""
+    """SuperLU solve with diagonal pivots, checked: when a solve is not finite or its
+    relative residual exceeds 1e-5 (a tiny pivot on an indefinite tangent), refactorise
+    with threshold pivoting and use that from then on.  (Conditioning alone gives relative
+    residuals up to ~5e-8 on the thin slit plate of #11, with threshold pivoting no
+    better; a tighter test refactorised 107 of 132 tangents there for nothing.)"""
     import scipy.sparse.linalg as spla
 
     from shellgrip.solvers.linear import factorize
@@ -407,7 +410,7 @@ def _accurate_factor(K):
         x = state["solve"](b)
         bn = max(float(np.linalg.norm(b)), 1e-300)
         if not state["robust"] and (not np.all(np.isfinite(x))
-                                    or np.linalg.norm(K @ x - b) > 1e-8 * bn):
+                                    or np.linalg.norm(K @ x - b) > 1e-5 * bn):
             lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=1.0)
             state["solve"], state["robust"] = lu.solve, True
             x = lu.solve(b)
