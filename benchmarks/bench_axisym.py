@@ -92,9 +92,12 @@ def main(quick: bool = False) -> None:
 
     print("\n== 4. gripper deflation to dVbar = -0.84 with bifurcation checks ==")
     from shellgrip.analysis.deflate import deflate
-    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
+    from shellgrip.axisym.deflation import DeflationOptions, GripperPath, gripper_deflation
 
-    deflate(GripperDesign(), to=0.02)  # warm-up (kernels traced / loaded from the cache)
+    # warm-up: kernels traced / loaded from the persistent cache, the contact kernels too
+    # (they first run where the film touches the shell, inside the timed run otherwise)
+    deflate(GripperDesign(), to=0.02)
+    GripperPath(GripperDesign(), DeflationOptions()).contact.warm_up()
     for method in ("volume", "arclength"):
         with _Clock() as c:
             res = deflate(GripperDesign(), to=0.84, method=method)

@@ -47,10 +47,6 @@ import numpy as np
 from shellgrip.axisym._jit import bucket, pad_rows
 from shellgrip.axisym.mesh import MERIDIAN_GAUSS
 
-#: Newton iterations of the closest-point projection (quadratic convergence from the
-#: nearest Gauss point of the shell: 6 is far more than needed)
-PROJECTION_ITERATIONS = 6
-
 
 def penalty_stiffness(shell_h: float, shell_E: float, film_t: float, film_E: float,
                       factor: float = 10.0) -> float:
@@ -62,13 +58,12 @@ def penalty_stiffness(shell_h: float, shell_E: float, film_t: float, film_E: flo
 
 def _hermite_jnp(x, L):
     """Cubic Hermite values, d/dS, d2/dS2 (each (..., 4)) at xi = x for element length L."""
-    one = jnp.ones_like(x)
     H = jnp.stack([1 - 3 * x**2 + 2 * x**3, (x - 2 * x**2 + x**3) * L, 3 * x**2 - 2 * x**3,
                    (-(x**2) + x**3) * L], -1)
     dH = jnp.stack([(-6 * x + 6 * x**2) / L, 1 - 4 * x + 3 * x**2, (6 * x - 6 * x**2) / L,
                     -2 * x + 3 * x**2], -1)
     d2H = jnp.stack([(-6 + 12 * x) / L**2, (-4 + 6 * x) / L, (6 - 12 * x) / L**2,
-                     (-2 + 6 * x) / L * one], -1)
+                     (-2 + 6 * x) / L], -1)
     return H, dH, d2H
 
 
@@ -311,6 +306,16 @@ class FilmShellContact:
         return g, H[: m.n_dof, : m.n_dof]
 
     # ---- public
+    def warm_up(self) -> None:
+        """Trace / compile (or load from the persistent cache) the contact kernels at the
+        reference state, so that a timed run does not pay for it where contact starts."""
+        q = np.zeros(self.model.n_dof)
+        qn, e, xi, interior, _ = self._points(q)
+        U, C, _ = self._local(qn, e, xi, interior)
+        for hessian in (True, False):
+            _energy_jit(U, C, self.k, hessian)
+        _gaps_jit(U, C)
+
     def gaps(self, q) -> np.ndarray:
         """Signed gaps (P,) (m) of the film's contact points at state q; < 0 overlaps."""
         qn, e, xi, interior, _ = self._points(q)
