@@ -334,8 +334,9 @@ def pullout_cylinder_case(n_circ: int = 36, n_len: int = 24, lam_end: float = 1.
         ref = PULLOUT_CYLINDER_REF_HALF
     else:
         raise ValueError(f"lam_end must be 1.0 or 0.5 (reference points), got {lam_end}")
+    limits = ", ".join(f"{v:.3f}" for v in path.limit_points)
     txt = (f"{n_circ}x{n_len} octant, {len(path.lams) - 1} arc-length steps, "
-           f"limit at P/Pmax = {', '.join(f'{v:.3f}' for v in path.limit_points) or '-'}")
+           + (f"load maxima at P/Pmax = {limits}" if limits else "no load maximum"))
     vals = {"w_A": u[A, 2], "-u_B": -u[B, 0], "-u_C": -u[C, 0]}
     return [BenchmarkResult(f"#10 pull-out cylinder {k} (P/Pmax={lam_end:g})", ref[k],
                             float(vals[k]), tolerance, txt, mesh.n_points, len(model.free), dt)
