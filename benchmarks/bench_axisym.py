@@ -10,6 +10,8 @@
 5. The P_c/(E hbar^3) table at theta = 90 deg, follower and dead, vs VERIFICATION.md #3b.
 
 6. Gripper deflation past contact (to dVbar = -0.86): penetration and contact force.
+7. A thin-shell gripper's axisymmetric pressure maximum by arc length and volume control
+   (alone: ``--limit-point``).
 
 Timings depend on the machine: every row gives the wall time and the CPU time of this
 process (time.process_time), and the load average (os.getloadavg) is printed at the start
@@ -119,8 +121,33 @@ def main(quick: bool = False) -> None:
         print(f"{str(on):>8} {len(r['dVbar']):6d} {c.wall:7.1f} {cs:10.4f} "
               f"{r['contact_gap_m'].min() / d.t:9.4f} {r['contact_force_N'][-1]:8.3f} "
               f"{r['P_norm'][-1]:8.4f}")
+    limit_point_case()
     print(f"end: {_load()}")
 
 
+def limit_point_case() -> None:
+    """7. A thin-shell gripper (hbar 0.02, tbar 0.048, 24 + 16 el.) with an axisymmetric
+    pressure maximum: arc length and volume control through it."""
+    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
+    from shellgrip.design import GripperDesign
+
+    print("\n== 7. pressure maximum of a thin-shell gripper (hbar 0.02, tbar 0.048) ==")
+    print(f"{'method':>9} {'points':>6} {'wall s':>7} {'CPU s':>6} {'max at dVbar':>12} "
+          f"{'P_norm max':>10} {'V monotone':>10}")
+    d = GripperDesign.from_normalized(0.02, 0.048)
+    for method in ("volume", "arclength"):
+        with _Clock() as c:
+            r = gripper_deflation(d, DeflationOptions(to=0.7, method=method,
+                                                      check_bifurcation=False,
+                                                      shell_elements=24, film_elements=16))
+        lp = r["first_limit_point"]
+        mono = bool(np.all(np.diff(-r["dVbar"]) > 0))
+        print(f"{method:>9} {len(r['dVbar']):6d} {c.wall:7.1f} {c.cpu:6.1f} "
+              f"{lp['dVbar']:12.4f} {lp['P_norm']:10.4f} {str(mono):>10}")
+
+
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    if "--limit-point" in sys.argv:
+        limit_point_case()
+    else:
+        main(quick="--quick" in sys.argv)
