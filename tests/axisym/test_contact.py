@@ -48,13 +48,15 @@ def test_gap_of_a_lifted_film_is_the_distance_to_the_sphere():
 def traced(tmp_path_factory):
     d = GripperDesign()
     out_off = tmp_path_factory.mktemp("off")
-    on = gripper_deflation(d, _options(contact=True))
+    out_on = tmp_path_factory.mktemp("on")
+    on = gripper_deflation(d, _options(contact=True), out=out_on)
     off = gripper_deflation(d, _options(contact=False), out=out_off)
-    return d, on, off, np.load(out_off / "state.npz")["y"]
+    return (d, on, off, np.load(out_off / "state.npz")["y"],
+            np.load(out_on / "state.npz")["y"])
 
 
 def test_contact_keeps_the_film_out_of_the_shell(traced):
-    d, on, off, _ = traced
+    d, on, off, _, _ = traced
     # without contact the film passes through the shell (the test can fail) ...
     assert off["contact_gap_m"].min() < -0.1 * d.t
     assert np.all(off["contact_force_N"] == 0)
@@ -74,7 +76,7 @@ def test_contact_keeps_the_film_out_of_the_shell(traced):
 
 
 def test_contact_derivatives_match_finite_differences(traced):
-    d, _, _, y = traced
+    d, _, _, y, _ = traced
     path = GripperPath(d, _options())
     c = FilmShellContact(path.model)
     q = y[: path.n]
@@ -95,3 +97,28 @@ def test_contact_derivatives_match_finite_differences(traced):
 def test_penalty_stiffness_rejects_bad_factor():
     with pytest.raises(ValueError, match="contact_factor"):
         DeflationOptions(contact_factor=0.0)
+
+
+def test_harmonic_contact_stiffness_n0_is_the_axisymmetric_penalty_hessian(traced):
+    # second derivation: the n = 0 harmonic of the linearised (bilateral) penalty, restricted
+    # to the axisymmetric DOFs, is the penalty Hessian of the axisymmetric state up to the
+    # terms k g d2g it leaves out, O(penetration / element length) ~ 3e-3 t / 1 mm here
+    d, _, _, _, y_on = traced
+    path = GripperPath(d, _options())
+    m, c = path.model, path.contact
+    q = y_on[: path.n]
+    _, _, H = c.derivatives(q)
+    K0 = c.harmonic_stiffness(q, 0)
+    idx0, _, _ = m.harmonic_dofs(0)
+    sel = {}
+    for node in range(m.mesh.n_nodes):
+        for dax, dh in ((0, 0), (1, 2), (2, 3), (3, 4)):
+            if m.index[node, dax] >= 0 and idx0[node, dh] >= 0:
+                sel[m.index[node, dax]] = idx0[node, dh]
+    ia = np.array(list(sel))
+    ih = np.array([sel[k] for k in ia])
+    A, B = H[np.ix_(ia, ia)], K0[np.ix_(ih, ih)]
+    assert np.abs(A).max() > 0
+    assert np.abs(A - B).max() < 5e-3 * np.abs(A).max()
+    K2 = c.harmonic_stiffness(q, 2)
+    assert np.allclose(K2, K2.T) and np.all(np.linalg.eigvalsh(K2) > -1e-9 * np.abs(K2).max())

@@ -306,6 +306,58 @@ class FilmShellContact:
         return g, H[: m.n_dof, : m.n_dof]
 
     # ---- public
+    def harmonic_stiffness(self, q, n: int) -> np.ndarray:
+        """Linearised penalty stiffness of harmonic n about state q (an approximation).
+
+        For u = A cos(n phi) e_r + B sin(n phi) e_phi + C cos(n phi) e_z the gap of an
+        active point (g < 0) changes by dg = cos(n phi) (du_film - du_shell) . m, m the
+        gap direction (-n_s), and the penalty's second variation is k int dg^2 dA =
+        k w (1/2 for n >= 1, 1 for n = 0) (dg_c)^2 per point.  Approximations: the contact
+        is linearised as *bilateral* (a cos(n phi) mode presses the film in on half the
+        circumference and would lift it off on the other, so this overstates the support);
+        the terms k g d2g (curvature of the gap, O(penetration / radius)) and the sliding of
+        the projection are left out.
+
+        Returns:
+            (n_dof_n, n_dof_n) matrix in the harmonic-n layout (zeros without contact).
+        """
+        from shellgrip.axisym.model import _element_transform, _node_frames, _scatter_matrix
+
+        model = self.model
+        index, sign, nd = model.harmonic_dofs(n)
+        K = np.zeros((nd, nd))
+        pts = self._points(q, far=0.5 * (self.h + self.t))
+        if pts is None:
+            return K
+        qn, e, xi, interior, _ = pts
+        U, C, _ = self._local(qn, e, xi, interior)
+        g = np.asarray(_gaps_jit(U, C))[: self.n_points]
+        act = g < 0
+        if not np.any(act):
+            return K
+        sh, fi = self.shell, self.film
+        Hs, *_ = model._hermite(sh, model._branch_nodes(sh, qn))
+        e_s, xi_s = e[act], xi[act]
+        H0, H1, _ = _hermite_np(xi_s, sh.L[e_s])
+        y1 = np.stack([np.sum(H1 * Hs[e_s, :4], -1), np.sum(H1 * Hs[e_s, 4:], -1)], -1)
+        m = np.stack([y1[:, 1], -y1[:, 0]], -1) / np.linalg.norm(y1, axis=1)[:, None]
+        rows = []
+        for bd, el, N0, sgn in ((fi, self._e_f[act], self._const_f["Nf"][act], 1.0),
+                                (sh, e_s, H0, -1.0)):
+            t, nrm, lam = _node_frames(bd, model._branch_nodes(bd, qn))
+            T = _element_transform(t, nrm, lam, bd.elem_nodes - bd.elem_nodes[0, 0])[el]
+            ra = np.einsum("pk,pkj->pj", N0, T[:, 0:4, :])
+            rc = np.einsum("pk,pkj->pj", N0, T[:, 8:12, :])
+            rows.append(sgn * (m[:, 0:1] * ra + m[:, 1:2] * rc))
+        D = np.concatenate(rows, axis=1)  # (P_active, 24)
+        fac = 1.0 if n == 0 else 0.5
+        Ke = (fac * self.k * self.w[act])[:, None, None] * D[:, :, None] * D[:, None, :]
+        gf, sf = model._gidx(fi, index, sign)
+        gs_, ss = model._gidx(sh, index, sign)
+        gi = np.concatenate([gf[self._e_f[act]], gs_[e_s]], axis=1)
+        gsg = np.concatenate([sf[self._e_f[act]], ss[e_s]], axis=1)
+        return _scatter_matrix(Ke, gi, gsg, nd)
+
     def warm_up(self) -> None:
         """Trace / compile (or load from the persistent cache) the contact kernels at the
         reference state, so that a timed run does not pay for it where contact starts."""

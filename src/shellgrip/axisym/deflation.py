@@ -28,12 +28,14 @@ penalty) and the total normal contact force (``contact_force_N``); ``contact_sta
 the first path point with a non-positive gap.  ``DeflationOptions(contact=False)`` lets
 the film pass through the shell (the gap is still monitored).
 
-Contact in the bifurcation checks (an approximation, named): the harmonic n >= 1 second
-variations Q_n + P H_V,n leave the penalty out.  The film's support by the shell is
-unilateral, and a cos(n phi) mode pushes the film into the shell on half the
+Contact in the bifurcation checks (an approximation, named): by default the harmonic
+n >= 1 second variations Q_n + P H_V,n leave the penalty out.  The film's support by the
+shell is unilateral, and a cos(n phi) mode pushes the film into the shell on half the
 circumference and lifts it off on the other half, so its linearised (bilateral) stiffness
 would overstate the support; without it, a check past contact start is the stability of
 the contact pair with a free film and is conservative where contact stiffens the mode.
+``DeflationOptions(contact_in_checks=True)`` adds that bilateral linearisation instead
+(:meth:`~shellgrip.axisym.contact.FilmShellContact.harmonic_stiffness`), the other bound.
 Checks past ``contact_start`` are reported as computed.
 """
 
@@ -81,6 +83,10 @@ class DeflationOptions:
         contact_factor: the penalty stiffness as a multiple of the through-thickness
             stiffness of the two half layers in series
             (:func:`shellgrip.axisym.contact.penalty_stiffness`).
+        contact_in_checks: add the linearised (bilateral) penalty stiffness of each
+            harmonic to the n >= 1 checks
+            (:meth:`shellgrip.axisym.contact.FilmShellContact.harmonic_stiffness`; an
+            approximation that overstates the unilateral support); off by default.
         method: ``"volume"`` (volume control: Newton at prescribed strokes) or
             ``"arclength"`` (pseudo-arc-length in (q, P): traces pressure limit points and
             volume snap-backs; steps ``10 step`` .. ``10 step_max`` in its metric).
@@ -99,6 +105,7 @@ class DeflationOptions:
     stop_at_bifurcation: bool = False
     contact: bool = True
     contact_factor: float = 10.0
+    contact_in_checks: bool = False
     method: str = "volume"
     max_steps: int = 2000
 
@@ -177,7 +184,10 @@ class GripperPath:
         bad = []
         harmonics = [int(n) for n in harmonics]
         mats = self.model.harmonic_matrices_many(q, harmonics, per_branch)
+        with_contact = self.opt.contact and self.opt.contact_in_checks
         for n, (A,) in zip(harmonics, mats, strict=True):
+            if with_contact:
+                A = A + self.contact.harmonic_stiffness(q, n)
             if n not in self._band:  # the half-bandwidth depends on the layout only
                 self._band[n] = bandwidth(A)
             try:
