@@ -6,6 +6,8 @@ docs/deflation.md.  Heavy: run by hand, e.g.
     python benchmarks/bench_deflate3d.py imperfection --level 24
     python benchmarks/bench_deflate3d.py map --level 16
     python benchmarks/bench_deflate3d.py axisym --levels 16 24 32
+    python benchmarks/bench_deflate3d.py prebuckling --meshes 16,4,4 32,8,8 48,12,12
+    python benchmarks/bench_deflate3d.py prebuckling --meshes 16,4,8 --crease tan --rigid
 
 ``--level N`` is the equator node count (GripperMesh.from_level).  Each run writes its
 outputs under benchmarks/out/deflate3d/<case>/ so the curves can be inspected.
@@ -133,9 +135,77 @@ def axisym(levels, to=0.2):
     return rows
 
 
+PRE_DV = (0.005, 0.01, 0.02, 0.05, 0.10, 0.15)
+
+
+def prebuckling(meshes, crease="joint", rigid=False):
+    """Pre-buckling pressure at fixed volumes, 3D (bordered Newton at each prescribed
+    volume, no imperfection, no dynamics) against the axisymmetric solver; the table of
+    docs/deflation.md.  ``rigid``: shell modulus x 1000, so the film is a clamped plate
+    whose linear stiffness is p/dV = 192 D / (pi a^6) (reported as dP/dVbar)."""
+    import dataclasses
+
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
+    from shellgrip.design import GripperDesign
+    from shellgrip.materials import CompressibleNeoHookean
+    from shellgrip.shell.gripper import GripperMesh, gripper_model
+
+    d = GripperDesign()
+    if rigid:
+        s0 = d.shell
+        d = dataclasses.replace(d, shell=CompressibleNeoHookean(
+            G=1000 * s0.G, poisson=s0.nu, density=s0.density, name="rigid shell"))
+    plate = 192 * (d.film.G * d.t ** 3 / 3) / (math.pi * d.R ** 6) * d.cavity_volume
+    ax = gripper_deflation(d, DeflationOptions(to=max(PRE_DV) + 0.01,
+                                               check_bifurcation=False))
+    v_ax, p_ax = -np.asarray(ax["dVbar"]), np.asarray(ax["P_Pa"])
+    rows = [{"model": "axisym", "mesh": str(ax["mesh"]), "free_dofs": ax["mesh"]["state_dofs"],
+             **{f"P@{-v:g}": float(np.interp(v, v_ax, p_ax)) for v in PRE_DV}}]
+    print(f"clamped-plate dP/dVbar (rigid-shell limit) = {plate:.3f} Pa")
+    for spec in meshes:
+        nc, nm, nf = (int(v) for v in spec.split(","))
+        m = gripper_model(d, GripperMesh(nc, nm, nf), crease=crease, contact=False)
+        n = m.n_free
+        u, lam = np.zeros(n), 0.0
+        t0 = time.perf_counter()
+        f, K = m.internal(u)
+        _, gV, _ = m.volume_derivatives(u)
+        lin = m.V0 / (gV @ spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(gV))
+        row = {"model": f"3D {crease}", "mesh": spec, "free_dofs": n, "dP/dVbar_lin": lin}
+        for tgt in PRE_DV:
+            for _ in range(40):
+                f, K = m.internal(u)
+                V, gV, HV = m.volume_derivatives(u)
+                g = (V - m.V0) / m.V0 + tgt
+                A = sp.bmat([[K + lam * HV, gV[:, None]], [gV[None, :] / m.V0, None]]).tocsc()
+                dx = spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(-np.append(f + lam * gV, g))
+                u += dx[:n]
+                lam += dx[n]
+                if np.linalg.norm(dx[:n]) < 1e-10 * max(1e-3, np.linalg.norm(u)) \
+                        and abs(g) < 1e-12:
+                    break
+            else:
+                raise RuntimeError(f"no convergence at dVbar = {-tgt} on mesh {spec}")
+            row[f"P@{-tgt:g}"] = lam
+        row["seconds"] = time.perf_counter() - t0
+        rows.append(row)
+        print(row, flush=True)
+    keys = ["model", "mesh", "free_dofs"] + [f"P@{-v:g}" for v in PRE_DV]
+    _print(rows, keys)
+    return rows
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("what", choices=["timing", "mesh", "imperfection", "map", "axisym"])
+    p.add_argument("what", choices=["timing", "mesh", "imperfection", "map", "axisym",
+                                    "prebuckling"])
+    p.add_argument("--meshes", nargs="*", default=["16,4,4", "32,8,8"],
+                   help="prebuckling: n_circ,n_merid,n_film per 3D mesh")
+    p.add_argument("--crease", default="joint", choices=["joint", "tan"])
+    p.add_argument("--rigid", action="store_true", help="prebuckling: shell G x 1000")
     p.add_argument("--levels", type=int, nargs="*", default=[16, 24, 32])
     p.add_argument("--level", type=int, default=16)
     p.add_argument("--method", default="dynamic", choices=["dynamic", "static"])
@@ -145,7 +215,8 @@ def main():
     rows = {"timing": lambda: timing(a.levels), "mesh": lambda: mesh(a.levels),
             "imperfection": lambda: imperfection(a.level),
             "map": lambda: design_map(a.level, a.method),
-            "axisym": lambda: axisym(a.levels, a.to)}[a.what]()
+            "axisym": lambda: axisym(a.levels, a.to),
+            "prebuckling": lambda: prebuckling(a.meshes, a.crease, a.rigid)}[a.what]()
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f"bench_{a.what}.json").write_text(json.dumps(rows, indent=2, default=str))
     print(f"total {time.perf_counter() - t0:.1f} s")

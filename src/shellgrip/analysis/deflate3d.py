@@ -44,7 +44,7 @@ from shellgrip.shell.gripper import GripperMesh, GripperModel, gripper_model
 
 METHODS = ("dynamic", "static", "arclength")  # "arclength" is a name for "static"
 CSV_FIELDS = ("increment", "time_s", "dVbar", "P_Pa", "P_norm", "kinetic_J", "strain_J",
-              "iterations", "dt_s", "contact_gap_m")
+              "iterations", "dt_s", "contact_gap_m", "contact_force_N")
 
 
 @dataclass(frozen=True)
@@ -76,6 +76,11 @@ class Deflate3DOptions:
         rtol: Newton tolerance on the residual relative to the force scale E hbar^3 R^2.
         turn_back: the static path stops when it recedes by this much in |dVbar| from its
             farthest point (a volume limit point); max_increments: static path length cap.
+        contact: frictionless penalty contact film-shell and shell-shell
+            (:class:`shellgrip.shell.contact.PenaltyContact`); False lets the surfaces pass
+            through each other (the earlier behaviour, for comparison).
+        contact_stiffness: penalty stiffness (Pa/m); None: the softer material's E over
+            the smaller thickness.
     """
 
     to: float = 0.84
@@ -101,6 +106,8 @@ class Deflate3DOptions:
     rtol: float = 1e-6
     turn_back: float = 0.05
     max_increments: int = 2000
+    contact: bool = True
+    contact_stiffness: float | None = None
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -162,8 +169,8 @@ class Deflation3D:
 
     @property
     def contact_dVbar(self) -> float:
-        """First dVbar where the film touches the shell (gap <= 0), NaN if never.  Contact
-        is detected, not enforced: past it the film may pass through the shell."""
+        """First dVbar where the film touches the shell (gap <= 0: the penalty contact
+        lets the faces overlap by p_c / k), NaN if never."""
         if self.contact_gap is None:
             return math.nan
         hit = np.flatnonzero(self.contact_gap <= 0)
@@ -276,7 +283,8 @@ def build_model(design, options: Deflate3DOptions):
     mesh, then the imperfect (stress-free) model."""
     from shellgrip.shell import imperfections as imp
 
-    perfect = gripper_model(design, options.mesh)
+    kw = {"contact": options.contact, "contact_stiffness": options.contact_stiffness}
+    perfect = gripper_model(design, options.mesh, **kw)
     if options.imperfection_file:
         seed = imp.file_imperfection(options.imperfection_file, perfect.mesh, design.h,
                                      options.imperfection or 0.01)
@@ -285,7 +293,7 @@ def build_model(design, options: Deflate3DOptions):
                                           options.imperfection, options.imperfection)
     else:
         return perfect, imp.no_imperfection(perfect.mesh)
-    return gripper_model(design, options.mesh, imperfection=seed.offsets), seed
+    return gripper_model(design, options.mesh, imperfection=seed.offsets, **kw), seed
 
 
 class _Timer:
@@ -348,7 +356,8 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         rec["gap"].append(float(film_shell_gap(x, model.mesh.triangles, model.part,
                                                design.h, design.t).min()))
         writer.row([k, float(t), float(dv), float(P), float(P / p_scale), float(kin),
-                    float(se), it, float(dt), rec["gap"][-1]])
+                    float(se), it, float(dt), rec["gap"][-1],
+                    float(model.contact_state(u)["force_N"])])
         writer.maybe_snapshot(k, t, dv, u, P)
         if k % 10 == 0:
             writer.equator(eq_ref, rec["eq"], rec["dv"])
@@ -767,7 +776,7 @@ def demo_step(out: Path) -> dict:
     return {"mesh": s["mesh"], "method": s["method"],
             "mesh_note": "coarse demo mesh (16 equator nodes), not converged",
             "contact_dVbar": s["contact_dVbar"],
-            "contact_note": "film-shell contact is detected, not enforced",
+            "contact_note": "frictionless penalty contact (film-shell, shell-shell)",
             "regime": s["regime"], "regime_name": s["regime_name"], "M_DC": s["M_DC"],
             "M_CF": s["M_CF"], "onset_dVbar": s["onset_dVbar"], "onset_P_Pa": s["onset_P_Pa"],
             "increments": s["increments"], "completed": s["completed"],
@@ -797,7 +806,7 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
     radial displacement of the equator nodes, ``first_bifurcation`` the first increment
     with M_CF > 0.01 (the 3D departure from axisymmetry; ``n`` = 2 by construction of
     the metric), ``first_limit_point`` the first local maximum of P, ``contact_start``
-    the first film-shell contact (detected, not enforced).  ``mesh`` is the
+    the first film-shell contact (penalty contact enforced).  ``mesh`` is the
     equator node count N (:meth:`GripperMesh.from_level`), a (n_circ, n_merid, n_film)
     triple or a GripperMesh.  For the full 3D result (regime metrics, equator history)
     call :func:`deflate3d` directly.

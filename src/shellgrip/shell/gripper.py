@@ -250,22 +250,23 @@ class GripperMesh:
 
     n_circ: int = 32
     n_merid: int = 8
-    n_film: int = 5
+    n_film: int = 8
     grading: float = 1.0
 
     @classmethod
     def from_level(cls, n: int) -> GripperMesh:
         """Mesh from one number, the equator node count ``n`` (multiple of 4):
-        n_merid = n / 4 (near-square cells on the hemisphere) and n_film = n / 2 film rings.
+        n_merid = n / 4 rings on the hemisphere and n_film = n / 4 on the film (both
+        near-square cells at the equator).
 
-        The film carries most of the deformation before buckling: with near-square film
-        cells (n / 6 rings) the pre-buckling pressure came out 1.6-2 times the
-        axisymmetric solver's at n = 16-32; with n / 2 rings at n = 16 it agrees to 2 % at
-        dVbar = -0.02 on a rigid shell (docs/deflation.md)."""
+        With the rigid-joint crease, the pre-buckling pressure of the default design at
+        dVbar = -0.10 is 22 / 16 / 11 % below the axisymmetric solver's at n = 16 / 32 /
+        48 (first-order convergence from below; docs/deflation.md); n / 2 film rings
+        changed it by under 2 % at n = 32 for 45 % more DOFs."""
         if not isinstance(n, (int, np.integer)) or n < 8 or n % 4:
             raise ValueError(f"mesh level (nodes on the equator) must be a multiple of 4 and "
                              f">= 8, got {n!r}")
-        return cls(int(n), max(2, n // 4), max(3, n // 2))
+        return cls(int(n), max(2, n // 4), max(3, n // 4))
 
     def to_dict(self) -> dict:
         return {"n_circ": self.n_circ, "n_merid": self.n_merid, "n_film": self.n_film,
