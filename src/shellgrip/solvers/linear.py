@@ -4,7 +4,7 @@
 The shell tangent is symmetric (dead loads) or nearly so (follower pressure on an open
 surface), so SuperLU runs with ``permc_spec='MMD_AT_PLUS_A'`` and ``SymmetricMode``, which
 keeps the fill of a symmetric factorisation; diagonal pivots are taken (threshold 0),
-with a retry under full threshold pivoting if the factorisation fails.
+with full threshold pivoting if the factorisation fails or a solve's residual is poor.
 """
 
 from __future__ import annotations
@@ -67,16 +67,49 @@ def factorize(K, backend: str = "superlu"):
         raise ValueError(f"backend must be 'superlu', 'cholmod' or 'auto', got {backend!r}")
     # diagonal pivots first: with a threshold of 0.01 the fill grew 8x and the time 30x
     # on a 4k-DOF dome tangent (the edge-angle rows scale differently from the
-    # displacement rows); fall back to threshold pivoting only if that fails
-    for thresh in (0.0, 1.0):
+    # displacement rows).  Diagonal pivoting can be silently inaccurate on an indefinite
+    # matrix (a small diagonal taken as pivot), so every solve checks its residual and a
+    # poor one switches this factorisation to full threshold pivoting.
+    return _CheckedLU(K)
+
+
+def _splu(K, thresh):
+    return spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=thresh,
+                     options={"SymmetricMode": True})
+
+
+class _CheckedLU:
+    """``solve(rhs)`` by SuperLU with diagonal pivots, re-factorised with threshold
+    pivoting (threshold 1) once a solve's relative residual exceeds :attr:`RTOL`."""
+
+    RTOL = 1e-8
+
+    def __init__(self, K):
+        self.K = K
+        self.pivoting = False
         try:
-            lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=thresh,
-                           options={"SymmetricMode": True})
+            self.lu = _splu(K, 0.0)
+        except RuntimeError:
+            self._pivot()
+
+    def _pivot(self):
+        try:
+            self.lu = _splu(self.K, 1.0)
         except RuntimeError as exc:
-            err = exc
-            continue
-        return lu.solve
-    raise SingularMatrixError(f"sparse LU failed: {err}")
+            raise SingularMatrixError(f"sparse LU failed: {exc}") from None
+        self.pivoting = True
+
+    def __call__(self, rhs):
+        rhs = np.asarray(rhs, float)
+        x = self.lu.solve(rhs)
+        if self.pivoting:
+            return x
+        res = self.K @ x - rhs
+        scale = np.linalg.norm(rhs) + 1e-300
+        if not (np.all(np.isfinite(x)) and np.linalg.norm(res) <= self.RTOL * scale):
+            self._pivot()
+            x = self.lu.solve(rhs)
+        return x
 
 
 def solve(K, r, backend: str = "superlu") -> np.ndarray:
