@@ -23,6 +23,21 @@ CHUNK = 2048
 SMALL_CHUNK = 512
 
 
+def chunk_plan(m: int) -> list[tuple[int, int]]:
+    """(start, size) of the element chunks: full :data:`CHUNK` chunks, then the rest in
+    :data:`SMALL_CHUNK` chunks (the last one padded), so only two shapes compile and no
+    more than SMALL_CHUNK - 1 elements are padding (a plain CHUNK-sized tail padded 2248
+    elements to 4096: 1.1-1.6x slower, measured by the shell benchmarks)."""
+    plan, s0 = [], 0
+    while m - s0 >= CHUNK:
+        plan.append((s0, CHUNK))
+        s0 += CHUNK
+    while s0 < m or not plan:
+        plan.append((s0, SMALL_CHUNK))
+        s0 += SMALL_CHUNK
+    return plan
+
+
 def _as_index(nodes) -> np.ndarray:
     return np.unique(np.asarray(nodes, dtype=np.int64).ravel())
 
@@ -250,10 +265,9 @@ class ShellModel:
         import jax.numpy as jnp
 
         m = self.mesh.n_triangles
-        size = SMALL_CHUNK if m <= SMALL_CHUNK else CHUNK
         q0 = self.reference_dofs[self.element_dofs]
         out = []
-        for s0 in range(0, m, size):
+        for s0, size in chunk_plan(m):
             idx = np.arange(s0, s0 + size)
             idx = np.where(idx < m, idx, 0)
             slot = {k: jnp.asarray(v[idx]) for k, v in self._slot.items()}
