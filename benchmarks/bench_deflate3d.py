@@ -96,9 +96,11 @@ MAP_DESIGNS = [(0.02, 0.09), (0.1, 0.01), (0.03, 0.08), (0.08, 0.02), (0.04, 0.0
                (0.06, 0.03), (0.09, 0.06), (0.052, 0.048)]
 
 
-def design_map(level, method="dynamic"):
+def design_map(level, method="dynamic", only=None):
     rows = []
-    for h, t in MAP_DESIGNS:
+    for i, (h, t) in enumerate(MAP_DESIGNS):
+        if only and i not in only:
+            continue
         rows.append(_row(_run(h, t, level=level, method=method)))
         r = rows[-1]
         print(f"  done hbar={h} tbar={t}: regime {r['regime']} M_DC={r['M_DC']:.3g} "
@@ -206,6 +208,8 @@ def main():
                    help="prebuckling: n_circ,n_merid,n_film per 3D mesh")
     p.add_argument("--crease", default="joint", choices=["joint", "tan"])
     p.add_argument("--rigid", action="store_true", help="prebuckling: shell G x 1000")
+    p.add_argument("--only", type=int, nargs="*", default=None,
+                   help="map: indices into MAP_DESIGNS (to split the map over processes)")
     p.add_argument("--levels", type=int, nargs="*", default=[16, 24, 32])
     p.add_argument("--level", type=int, default=16)
     p.add_argument("--method", default="dynamic", choices=["dynamic", "static"])
@@ -214,11 +218,12 @@ def main():
     t0 = time.perf_counter()
     rows = {"timing": lambda: timing(a.levels), "mesh": lambda: mesh(a.levels),
             "imperfection": lambda: imperfection(a.level),
-            "map": lambda: design_map(a.level, a.method),
+            "map": lambda: design_map(a.level, a.method, a.only),
             "axisym": lambda: axisym(a.levels, a.to),
             "prebuckling": lambda: prebuckling(a.meshes, a.crease, a.rigid)}[a.what]()
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / f"bench_{a.what}.json").write_text(json.dumps(rows, indent=2, default=str))
+    tag = "" if a.only is None else "_" + "_".join(str(i) for i in a.only)
+    (OUT / f"bench_{a.what}{tag}.json").write_text(json.dumps(rows, indent=2, default=str))
     print(f"total {time.perf_counter() - t0:.1f} s")
 
 
