@@ -44,7 +44,7 @@ class DeflationResult:
         first_limit_point: ``{"dVbar", "P_Pa", "P_norm"}``: first maximum of P along the
             axisymmetric path (None if none).
         contact_start: ``{"dVbar", "P_Pa"}`` where the film first touches the shell
-            (detected, not enforced), or None.
+            (frictionless penalty contact is enforced in both solvers), or None.
         completed: whether the stroke reached -to; message: why it stopped.
         mesh: element counts and DOFs.
         csv_path: the written curve (None without ``out``).
