@@ -1,4 +1,4 @@
-"""The shell obstacle course of VERIFICATION.md (#3b, #5-#11), as plain functions.
+"""The shell obstacle course of VERIFICATION.md (#1, #3b, #4, #5-#11), as plain functions.
 
 Each ``*_case(n)`` builds the problem on a mesh of resolution ``n``, solves it and returns
 a :class:`BenchmarkResult`.  The reference values and tolerances come from
@@ -188,6 +188,9 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (cantilever_case, dict(nx=16, ny=2, steps=6)),
             (pullout_cylinder_case, dict(n_circ=12, n_len=8)),
             (slit_annulus_case, dict(n_r=6, n_c=30, tolerance=0.07)),
+            (tube_ring_case, dict(load="follower", n_circ=16)),
+            (tube_ring_case, dict(load="dead", n_circ=16)),
+            (gent_balloon_case, dict(level=2)),
         ]
     else:
         jobs = [
@@ -198,6 +201,9 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (sze_hemisphere_case, dict(n=32, steps=10)),
             (pullout_cylinder_case, dict(n_circ=36, n_len=24)),
             (slit_annulus_case, dict(n_r=16, n_c=128)),
+            (tube_ring_case, dict(load="follower", n_circ=32)),
+            (tube_ring_case, dict(load="dead", n_circ=32)),
+            (gent_balloon_case, dict(level=3)),
         ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=96))
              for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
     out = []
@@ -398,3 +404,309 @@ def slit_annulus_case(n_r: int = 10, n_c: int = 80, lam_end: float = 1.0,
     return [BenchmarkResult(f"#11 slit annular plate {k} (P/Pmax={lam_end:g})", ref[k],
                             float(vals[k]), tolerance, txt, mesh.n_points, len(model.free), dt)
             for k in ("w_A", "w_B")]
+
+
+# ---------------------------------------------------------------------------------------
+# Closed-form checks in 3D: ring / tube (VERIFICATION.md #1), Gent balloon (#4)
+
+def tube_ring_case(load: str = "follower", n_circ: int = 32, n_len: int = 2,
+                   h_over_r: float = 0.01, tolerance: float = 0.01) -> BenchmarkResult:
+    """Lowest buckling pressure of a long tube in plane strain (VERIFICATION.md #1).
+
+    A band of the tube, quarter of the circumference (phi in [0, 90 deg] from +z, axis
+    along y), on four symmetry planes: x = 0 and z = 0 (the n = 2 mode is symmetric about
+    both, so it is the lowest admissible one) and the two ends y = 0, y = L, which makes
+    the axial strain and the axial curvature vanish: a slice of an infinitely long tube
+    (plane strain).  r = 1 (mid-surface), h = h_over_r r, SVK plane stress E = 1e6,
+    nu = 0.3; linear buckling (:func:`~shellgrip.shell.buckling.buckling_matrices`) under
+    a uniform external pressure on the mid-surface, follower (with its load stiffness) or
+    dead.  Reference: p_cr = k D / r^3, D = E h^3 / (12 (1 - nu^2)) (EI per unit length
+    with the plane-strain modulus), k = 3 follower, 4 dead (Timoshenko & Gere).
+    ``n_circ`` elements on the quarter circle, ``n_len`` along the band (square cells).
+    """
+    from shellgrip.shell.buckling import buckling_matrices
+    from shellgrip.solvers.eigen import buckling_eigenpairs
+
+    if load not in ("follower", "dead"):
+        raise ValueError(f"load must be 'follower' or 'dead', got {load!r}")
+    t0 = time.perf_counter()
+    r, E, nu = 1.0, 1e6, 0.3
+    h = h_over_r * r
+    L = n_len * (math.pi / 2) * r / n_circ
+    mesh = cylinder_patch_mesh(r, L, 0.0, math.pi / 2, n_circ, n_len, "alternating")
+    s = mesh.node_sets
+    sup = Supports(symmetry=((s["u0"], 0), (s["u1"], 2), (s["v0"], 1), (s["v1"], 1)))
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, nu), h, sup)
+    K0, Kd, _ = buckling_matrices(model, load)
+    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=3)
+    lam = float(pairs.values[0])
+    # the mode must be the n = 2 ring mode: dominant cos(n phi) of its radial displacement
+    ring = s["v0"]
+    pts = mesh.points[ring]
+    phi = np.arctan2(pts[:, 0], pts[:, 2])
+    u = model.displacements(model.expand(pairs.vectors[:, 0]))[ring]
+    w = u[:, 0] * np.sin(phi) + u[:, 2] * np.cos(phi)
+    ns = np.arange(0, 12, 2)
+    coef = np.linalg.lstsq(np.cos(np.outer(phi, ns)), w, rcond=None)[0]
+    n = int(ns[np.argmax(np.abs(coef))])
+    D = E * h**3 / (12.0 * (1.0 - nu**2))
+    k = 3.0 if load == "follower" else 4.0
+    value = lam * r**3 / D
+    return BenchmarkResult(f"#1 tube (plane strain) {load}, n={n}: p r^3/D", k, value,
+                           tolerance, f"{n_circ}x{n_len} quarter band, h/r = {h_over_r:g}",
+                           mesh.n_points, len(model.free), time.perf_counter() - t0)
+
+
+def icosphere_mesh(R: float, level: int):
+    """Sphere of radius R (m): an icosahedron with each face split into 4^level
+    triangles, vertices projected onto the sphere, outward normals.
+
+    Oriented so that the icosahedron's 2-fold axes are the coordinate axes: for
+    ``level >= 1`` there are vertices at (+-R, 0, 0), (0, +-R, 0), (0, 0, +-R) and the
+    mesh is mirror-symmetric about the three coordinate planes (node sets ``"x"``,
+    ``"y"``, ``"z"``: the vertex on the positive axis).  10 4^level + 2 vertices.
+    """
+    from shellgrip.mesh import Mesh
+
+    if not isinstance(level, (int, np.integer)) or level < 1:
+        raise ValueError(f"level must be an integer >= 1, got {level!r}")
+    g = (1.0 + math.sqrt(5.0)) / 2.0
+    pts = [(-1, g, 0), (1, g, 0), (-1, -g, 0), (1, -g, 0), (0, -1, g), (0, 1, g),
+           (0, -1, -g), (0, 1, -g), (g, 0, -1), (g, 0, 1), (-g, 0, -1), (-g, 0, 1)]
+    pts = [np.array(p, float) / np.linalg.norm(p) for p in pts]
+    tri = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+           (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
+           (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    for _ in range(level):
+        mid: dict = {}
+
+        def midpoint(a, b, mid=mid):
+            key = (min(a, b), max(a, b))
+            if key not in mid:
+                m = pts[a] + pts[b]
+                pts.append(m / np.linalg.norm(m))
+                mid[key] = len(pts) - 1
+            return mid[key]
+
+        new = []
+        for a, b, c in tri:
+            ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
+            new += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        tri = new
+    P = R * np.array(pts)
+    T = np.array(tri, np.int64)
+    x = P[T]
+    nrm = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    flip = np.einsum("ij,ij->i", nrm, x.mean(axis=1)) < 0
+    T[flip] = T[flip][:, [0, 2, 1]]
+    sets = {ax: [int(np.argmax(P[:, k]))] for k, ax in enumerate("xyz")}
+    return Mesh(P, T, sets)
+
+
+@dataclass(frozen=True)
+class BalloonPath:
+    """Volume-controlled inflation of a closed shell sphere.
+
+    Attributes:
+        stretch: (k,) equibiaxial stretch (V / V0)^(1/3) of the prescribed volumes.
+        pressure: (k,) internal pressure (Pa), the Lagrange multiplier of the volume.
+        normalized: (k,) p R_eff / (G t), R_eff = 3 V0 / A0 of the discrete sphere.
+        bending: (k,) the part of ``normalized`` that comes from the bending terms of the
+            energy along the homothetic path (see :func:`gent_balloon_path`).
+        V0 (m^3), A0 (m^2), R (m), t (m), G (Pa), Jm; iterations: (k,) Newton iterations.
+        radius_spread: (k,) (max - min) / mean of the vertex distances from the centre:
+            how far the solution is from a sphere (the reference mesh has its own spread,
+            the vertices lie on the sphere but the mid-surface is flat-faced: 0 there).
+    """
+
+    stretch: np.ndarray
+    pressure: np.ndarray
+    normalized: np.ndarray
+    bending: np.ndarray
+    V0: float
+    A0: float
+    R: float
+    t: float
+    G: float
+    Jm: float
+    iterations: np.ndarray
+    radius_spread: np.ndarray
+    n_nodes: int
+    ndof: int
+
+
+def gent_balloon_path(level: int = 3, t_over_R: float = 0.01, stretches=None,
+                      material=None, R: float = 0.01, rtol: float = 1e-9,
+                      max_iter: int = 25, log=None) -> BalloonPath:
+    """Inflate an icosphere of Gent shell elements under volume control.
+
+    The enclosed volume V(x) (:mod:`shellgrip.shell.cavity`, exact for the flat-faced
+    surface) is prescribed as V0 lambda^3 for each ``stretches`` value; the pressure p is
+    its Lagrange multiplier: stationarity of E(d) - p (V(x) - V_target), solved by Newton
+    on the bordered (symmetric indefinite) system
+
+        [[K - p d2V, -dV], [-dV^T, 0]] [dd; dp] = -[grad E - p dV; V_target - V(x)]
+
+    (SuperLU, :func:`shellgrip.solvers.linear.factorize`), so the path goes through the
+    pressure maximum and minimum where pressure control cannot.  The predictor scales the
+    previous configuration about the centre (the exact solution of the continuous
+    sphere).  Six displacement components are held (the on-axis vertices move along
+    their axis only, which the mesh's mirror symmetry makes reaction-free): rigid
+    motions removed, nothing else.
+
+    ``bending``: the discrete homothetic state x = lambda X (edge angles zero: the
+    mid-edge normals are scale invariant) has strain energy E_h(lambda); the membrane
+    part is A0 t W(2 lambda^2, lambda^4) (plane-stress Gent density), whose dE/dV is the
+    closed form of VERIFICATION.md #4 with R0 = R_eff = 3 V0 / A0 exactly; the rest,
+    differentiated by central differences in lambda and normalised like the pressure, is
+    reported as the bending contribution.
+    """
+    import jax.numpy as jnp
+    import scipy.sparse as sp
+
+    from shellgrip.materials import ECOFLEX_00_30, plane_stress_energy
+    from shellgrip.shell.cavity import enclosed_volume, volume_gradient, volume_hessian
+    from shellgrip.solvers.linear import factorize
+
+    material = ECOFLEX_00_30 if material is None else material
+    if stretches is None:
+        stretches = np.linspace(1.0, 3.0, 41)[1:]
+    stretches = np.asarray(stretches, float)
+    if np.any(np.diff(stretches) <= 0) or stretches[0] <= 1.0:
+        raise ValueError("stretches must increase from above 1")
+    t = t_over_R * R
+    mesh = icosphere_mesh(R, level)
+    s = mesh.node_sets
+    sup = Supports(fixed=((s["x"], (1, 2)), (s["y"], (0, 2)), (s["z"], (0, 1))))
+    model = ShellModel(mesh, material, t, sup)
+    tri, X = mesh.triangles, mesh.points
+    nP, free = mesh.n_points, model.free
+    V0 = enclosed_volume(X, tri)
+    A0 = float(mesh.triangle_areas().sum())
+    Reff = 3.0 * V0 / A0
+    G = float(material.G)
+    ps = G * t / Reff  # pressure scale: keeps the bordered matrix balanced
+    zeros_e = sp.csr_matrix((model.n_edges, model.n_edges))
+
+    def gv_free(x):
+        g = np.zeros(model.ndof)
+        g[: 3 * nP] = volume_gradient(x, tri)
+        return g[free]
+
+    def step(d, p, lam_from, lam_to):
+        """Newton at V0 lam_to^3 from the converged state at lam_from; None if it fails."""
+        d = d.copy()
+        x = X + model.displacements(d)
+        d[: 3 * nP] = (x * (lam_to / lam_from) - X).ravel()
+        Vt = V0 * lam_to**3
+        hist = []
+        for it in range(max_iter + 1):
+            x = X + model.displacements(d)
+            gV = gv_free(x)
+            r = model.gradient(d)[free] - p * gV
+            c = enclosed_volume(x, tri) - Vt
+            scale = max(abs(p), ps) * np.linalg.norm(gV)
+            hist.append(np.linalg.norm(r) / scale)
+            if not np.isfinite(hist[-1]) or hist[-1] > 1e3 * max(hist[0], 1e-3):
+                break  # diverging
+            if it > 0 and hist[-1] <= rtol and abs(c) <= rtol * Vt:
+                return d, p, it, hist
+            if it == max_iter:
+                break
+            HV = sp.block_diag([volume_hessian(x, tri), zeros_e]).tocsr()[free][:, free]
+            K = model.hessian(d) - p * HV
+            col = sp.csr_matrix(-ps * gV[:, None])
+            B = sp.bmat([[K, col], [col.T, None]]).tocsc()
+            sol = factorize(B)(np.concatenate([-r, [ps * c]]))
+            d[free] += sol[:-1]
+            p += ps * sol[-1]
+        return None, p, it, hist
+
+    d = np.zeros(model.ndof)
+    p, lam_prev = 0.0, 1.0
+    P, its, asph = [], [], []
+    for lam in stretches:
+        # automatic cut-back: a failed step is retried as 2, 4, ... 16 sub-steps
+        for n_sub in (1, 2, 4, 8, 16):
+            dd, pp, lp, total = d, p, lam_prev, 0
+            for lam_k in np.linspace(lam_prev, lam, n_sub + 1)[1:]:
+                dd, pp, it, hist = step(dd, pp, lp, lam_k)
+                if dd is None:
+                    break
+                lp, total = lam_k, total + it
+            if dd is not None:
+                break
+            if log is not None:
+                log(f"stretch {lam:.4f}: {n_sub} sub-step(s) failed (relative residuals "
+                    + ", ".join(f"{h:.1e}" for h in hist) + "); cutting back")
+        else:
+            raise ValueError(f"Gent balloon: Newton did not converge at stretch {lam:.4f} "
+                             f"even in 16 sub-steps from {lam_prev:.4f} (last relative "
+                             f"residuals {hist[-3:]}); use smaller stretch steps")
+        d, p = dd, pp
+        rad = np.linalg.norm(X + model.displacements(d), axis=1)
+        P.append(p)
+        its.append(total)
+        asph.append(float(np.ptp(rad) / rad.mean()))
+        lam_prev = lam
+        if log is not None:
+            log(f"stretch {lam:.4f}: p R/(G t) = {p / ps:.6f} ({total} iterations, "
+                f"radius spread {asph[-1]:.1e})")
+    P = np.array(P)
+
+    # bending part of the homothetic energy (membrane part subtracted exactly)
+    def e_bend(lmb):
+        dh = np.zeros(model.ndof)
+        dh[: 3 * nP] = ((lmb - 1.0) * X).ravel()
+        w = float(plane_stress_energy(material, jnp.asarray(2 * lmb**2), jnp.asarray(lmb**4)))
+        return model.strain_energy(dh) - A0 * t * w
+
+    eps = 1e-4
+    bend = np.array([(e_bend(lm * (1 + eps)) - e_bend(lm * (1 - eps))) / (2 * eps * lm)
+                     / (3 * lm**2 * V0) / ps for lm in stretches])
+    return BalloonPath(stretches, P, P / ps, bend, V0, A0, R, t, G, float(material.Jm),
+                       np.array(its), np.array(asph), nP, len(free))
+
+
+def _extremum(x, y, kind: str):
+    """(x*, y*) of the sampled local maximum (``kind="max"``) or minimum by a parabola
+    through the extreme sample and its neighbours."""
+    sgn = 1.0 if kind == "max" else -1.0
+    dy = np.diff(sgn * y)
+    turn = np.flatnonzero((dy[:-1] > 0) & (dy[1:] <= 0)) + 1
+    if not len(turn):
+        raise ValueError(f"no local {kind}imum on the sampled path")
+    i = int(turn[0])
+    c = np.polyfit(x[i - 1:i + 2], y[i - 1:i + 2], 2)
+    xs = -c[1] / (2 * c[0])
+    return float(xs), float(np.polyval(c, xs))
+
+
+#: VERIFICATION.md #4 (Jm = 37.54): local maximum p R0/(G t0) = 1.2804 at lambda = 1.4282,
+#: local minimum 1.0661 at lambda = 2.5839
+GENT_BALLOON_MAX = (1.4282, 1.2804)
+GENT_BALLOON_MIN = (2.5839, 1.0661)
+
+
+def gent_balloon_case(level: int = 3, t_over_R: float = 0.01, stretches=None,
+                      tolerance: float = 0.005, log=None) -> list[BenchmarkResult]:
+    """Gent balloon (VERIFICATION.md #4) in 3D: :func:`gent_balloon_path` with Ecoflex
+    00-30 (G = 19.43 kPa, Jm = 37.54), then the pressure maximum and minimum (parabola
+    through the three samples around each) against 1.2804 and 1.0661.  Two rows."""
+    t0 = time.perf_counter()
+    bp = gent_balloon_path(level, t_over_R, stretches, log=log)
+    if abs(bp.Jm - 37.54) > 1e-9:
+        raise ValueError(f"the reference extrema are for Jm = 37.54, got {bp.Jm}")
+    dt = time.perf_counter() - t0
+    lmax, pmax = _extremum(bp.stretch, bp.normalized, "max")
+    lmin, pmin = _extremum(bp.stretch, bp.normalized, "min")
+    txt = (f"icosphere level {level}, t/R = {t_over_R:g}, {len(bp.stretch)} volume steps; "
+           f"extremum at lambda = ")
+    return [
+        BenchmarkResult("#4 Gent balloon (volume ctrl), max pR/(Gt)",
+                        GENT_BALLOON_MAX[1], pmax, tolerance, txt + f"{lmax:.4f} (1.4282)",
+                        bp.n_nodes, bp.ndof, dt),
+        BenchmarkResult("#4 Gent balloon (volume ctrl), min pR/(Gt)",
+                        GENT_BALLOON_MIN[1], pmin, tolerance, txt + f"{lmin:.4f} (2.5839)",
+                        bp.n_nodes, bp.ndof, dt),
+    ]
