@@ -125,3 +125,27 @@ def test_film_stops_at_the_plate():
     top = int(np.argmin(np.linalg.norm(model.mesh.points - [0.0, 0.0, G0], axis=1)))
     assert x[top, 2] > G0  # the upper disk was pushed up: the contact carries load
     assert x[0, 2] < x[top, 2] - c + 0.05 * c
+
+
+def test_gripper_contact_is_idle_at_rest_and_catches_a_film_pushed_through_the_shell():
+    """The exclusion radius must keep a vertex's own neighbours out (no contact in the
+    rest state) without excluding the real contacts: the film pushed up to the shell's
+    pole region must be caught."""
+    import math
+
+    from shellgrip.mesh import gripper_mesh
+    from shellgrip.shell.contact import gripper_contact
+
+    R, h, t = 0.025, 1.3e-3, 1.2e-3
+    for n in (16, 32):
+        mesh, part = gripper_mesh(R, math.pi / 2, n, n // 4, n // 4)
+        c = gripper_contact(mesh, part, h, t, stiffness=1e7)
+        assert len(c.pairs(np.array(mesh.points))[0]) == 0
+        x = np.array(mesh.points)
+        film = np.setdiff1d(np.unique(mesh.triangles[part == 1]), mesh.node_sets["equator"])
+        # lift the film as a cap reaching just inside the shell's mid-surface
+        r = np.hypot(x[film, 0], x[film, 1])
+        x[film, 2] = np.sqrt(np.maximum(R**2 - r**2, 0.0)) - 0.3 * (h + t)
+        slaves = c.pairs(x)[0]
+        caught = np.intersect1d(slaves, film)
+        assert len(caught) > 0.5 * len(film)

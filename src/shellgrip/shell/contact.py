@@ -374,11 +374,16 @@ class PenaltyContact:
 
 
 def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float,
-                    self_contact: bool = True) -> PenaltyContact:
+                    self_contact: bool = True, exclusion: float | None = None
+                    ) -> PenaltyContact:
     """The gripper's contact groups: film vertices against shell triangles and shell
     vertices against film triangles (clearance (h + t) / 2), and, with ``self_contact``,
-    shell vertices against shell triangles (clearance h: the lobes meeting).  The
-    exclusion radius is three times the larger of the longest edge and h + t."""
+    shell vertices against shell triangles (clearance h: the lobes meeting).
+
+    ``exclusion`` (m): default 1.5 median edge lengths + 4 max(h, (h + t)/2): it removes a
+    shell vertex's own and next-ring triangles from its self-contact and the joint region
+    from film-shell contact, and stays well below the radius (a film vertex's distance to
+    the shell, which contact must not exclude)."""
     part = np.asarray(part)
     tri = mesh.triangles
     shell_t = np.flatnonzero(part == 0)
@@ -394,6 +399,7 @@ def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float
     lumped = np.zeros(mesh.n_points)
     for k in range(3):
         np.add.at(lumped, tri[:, k], areas / 3.0)
-    edge = float(mesh.edge_lengths().max())
+    if exclusion is None:
+        exclusion = 1.5 * float(np.median(mesh.edge_lengths())) + 4.0 * max(h, 0.5 * (h + t))
     return PenaltyContact(tuple(groups), stiffness, lumped, np.array(mesh.points),
-                          np.array(tri), 3.0 * max(edge, h + t))
+                          np.array(tri), exclusion)
