@@ -537,7 +537,8 @@ class BalloonPath:
 
 def gent_balloon_path(level: int = 3, t_over_R: float = 0.01, stretches=None,
                       material=None, R: float = 0.01, rtol: float = 1e-9,
-                      max_iter: int = 25, log=None) -> BalloonPath:
+                      max_iter: int = 25, log=None, states_out: list | None = None,
+                      ) -> BalloonPath:
     """Inflate an icosphere of Gent shell elements under volume control.
 
     The enclosed volume V(x) (:mod:`shellgrip.shell.cavity`, exact for the flat-faced
@@ -559,7 +560,8 @@ def gent_balloon_path(level: int = 3, t_over_R: float = 0.01, stretches=None,
     part is A0 t W(2 lambda^2, lambda^4) (plane-stress Gent density), whose dE/dV is the
     closed form of VERIFICATION.md #4 with R0 = R_eff = 3 V0 / A0 exactly; the rest,
     differentiated by central differences in lambda and normalised like the pressure, is
-    reported as the bending contribution.
+    reported as the bending contribution.  ``states_out`` (a list) receives
+    (model, stretch, d, p) of every converged state.
     """
     import jax.numpy as jnp
     import scipy.sparse as sp
@@ -644,6 +646,8 @@ def gent_balloon_path(level: int = 3, t_over_R: float = 0.01, stretches=None,
                              f"even in 16 sub-steps from {lam_prev:.4f} (last relative "
                              f"residuals {hist[-3:]}); use smaller stretch steps")
         d, p = dd, pp
+        if states_out is not None:
+            states_out.append((model, float(lam), d.copy(), float(p)))
         rad = np.linalg.norm(X + model.displacements(d), axis=1)
         P.append(p)
         its.append(total)
