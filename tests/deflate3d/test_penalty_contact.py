@@ -136,8 +136,9 @@ def test_gripper_contact_is_idle_at_rest_and_catches_a_film_pushed_through_the_s
     from shellgrip.mesh import gripper_mesh
     from shellgrip.shell.contact import gripper_contact
 
-    R, h, t = 0.025, 1.3e-3, 1.2e-3
-    for n in (16, 32):
+    R = 0.025
+    for (h, t), n in [((1.3e-3, 1.2e-3), 16), ((1.3e-3, 1.2e-3), 32), ((2.5e-3, 2.5e-4), 16),
+                      ((1.25e-4, 2.25e-3), 32)]:
         mesh, part = gripper_mesh(R, math.pi / 2, n, n // 4, n // 4)
         c = gripper_contact(mesh, part, h, t, stiffness=1e7)
         assert len(c.pairs(np.array(mesh.points))[0]) == 0

@@ -199,12 +199,14 @@ class ContactGroup:
         clearance: (m) distance between the mid-surfaces at touching faces (half the sum
             of the two thicknesses).
         name: label for reports (``"film-shell"``, ...).
+        exclusion: (m) reference-distance exclusion of this group (None: the contact's).
     """
 
     slaves: np.ndarray
     masters: np.ndarray
     clearance: float
     name: str = ""
+    exclusion: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -276,8 +278,9 @@ class PenaltyContact:
                 continue
             slave = g.slaves[si]
             mt = g.masters[ci]
+            excl = self.exclusion if g.exclusion is None else g.exclusion
             far = np.linalg.norm(self.reference[slave] - self._ref_centroids[mt], axis=1) \
-                > self.exclusion
+                > excl
             slave, mt = slave[far], mt[far]
             if slave.size == 0:
                 continue
@@ -380,10 +383,11 @@ def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float
     vertices against film triangles (clearance (h + t) / 2), and, with ``self_contact``,
     shell vertices against shell triangles (clearance h: the lobes meeting).
 
-    ``exclusion`` (m): default 1.5 median edge lengths + 4 max(h, (h + t)/2): it removes a
-    shell vertex's own and next-ring triangles from its self-contact and the joint region
-    from film-shell contact, and stays well below the radius (a film vertex's distance to
-    the shell, which contact must not exclude)."""
+    Exclusion by reference distance: shell-shell pairs within ``exclusion`` (m; default
+    1.5 median edge lengths + 2 h: a shell vertex's own and next-ring triangles) are never
+    formed; film-shell pairs only within 2 (h + t) of each other (the joint, where the two
+    meet by construction) -- the corner next to the joint closes in real deflations of
+    thick shells and must stay in contact."""
     part = np.asarray(part)
     tri = mesh.triangles
     shell_t = np.flatnonzero(part == 0)
@@ -391,8 +395,9 @@ def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float
     shell_v = np.unique(tri[shell_t])
     film_v = np.setdiff1d(np.unique(tri[film_t]), shell_v)
     shell_only = np.setdiff1d(shell_v, np.unique(tri[film_t]))
-    groups = [ContactGroup(film_v, shell_t, 0.5 * (h + t), "film-shell"),
-              ContactGroup(shell_only, film_t, 0.5 * (h + t), "shell-film")]
+    joint = 2.0 * (h + t)
+    groups = [ContactGroup(film_v, shell_t, 0.5 * (h + t), "film-shell", joint),
+              ContactGroup(shell_only, film_t, 0.5 * (h + t), "shell-film", joint)]
     if self_contact:
         groups.append(ContactGroup(shell_only, shell_t, h, "shell-shell"))
     areas = mesh.triangle_areas()
@@ -400,6 +405,6 @@ def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float
     for k in range(3):
         np.add.at(lumped, tri[:, k], areas / 3.0)
     if exclusion is None:
-        exclusion = 1.5 * float(np.median(mesh.edge_lengths())) + 4.0 * max(h, 0.5 * (h + t))
+        exclusion = 1.5 * float(np.median(mesh.edge_lengths())) + 2.0 * h
     return PenaltyContact(tuple(groups), stiffness, lumped, np.array(mesh.points),
                           np.array(tri), exclusion)
