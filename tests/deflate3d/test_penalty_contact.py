@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from shellgrip.materials import ECOFLEX_00_30, IncompressibleNeoHookean
+from shellgrip.materials import ECOFLEX_00_30
 from shellgrip.mesh.core import merge_meshes
 from shellgrip.mesh.generators import disk_mesh
 from shellgrip.shell.contact import ContactGroup, PenaltyContact
