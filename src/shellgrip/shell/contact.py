@@ -327,10 +327,10 @@ class PenaltyContact:
                     np.zeros(0), np.zeros(0))
         return tuple(np.concatenate(v) for v in zip(*out, strict=True))
 
-    def _evaluate(self, x, which):
+    def _evaluate(self, x, which, pairs=None):
         import jax.numpy as jnp
 
-        slave, cand, mask, gap0, c, sigma = self.pairs(x)
+        slave, cand, mask, gap0, c, sigma = self.pairs(x) if pairs is None else pairs
         if len(slave) == 0:
             return None, None, gap0, np.zeros(0)
         verts = np.column_stack([slave, self.triangles[cand].reshape(len(slave), -1)])
@@ -360,13 +360,14 @@ class PenaltyContact:
         import scipy.sparse as sp
 
         n3 = 3 * len(x)
-        verts, g, gap0, w = self._evaluate(x, 1)
+        pairs = self.pairs(x)  # once for the gradient and the Hessian
+        verts, g, gap0, w = self._evaluate(x, 1, pairs)
         summary = {"pairs": int(len(gap0)),
                    "max_overlap_m": float(gap0.max()) if len(gap0) else 0.0,
                    "force_N": float(np.sum(w * gap0))}
         if g is None:
             return np.zeros(n3), sp.csr_matrix((n3, n3)), summary
-        _, H, _, _ = self._evaluate(x, 2)
+        _, H, _, _ = self._evaluate(x, 2, pairs)
         nd = verts.shape[1] * 3
         dofs = (3 * verts[:, :, None] + np.arange(3)).reshape(-1, nd)
         grad = np.bincount(dofs.ravel(), g.ravel(), minlength=n3)
