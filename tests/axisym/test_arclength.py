@@ -7,7 +7,12 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from shellgrip import theory
-from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation, pressure_arclength
+from shellgrip.axisym.deflation import (
+    DeflationOptions,
+    closed_shell_evaluator,
+    gripper_deflation,
+    pressure_arclength,
+)
 from shellgrip.axisym.mesh import balloon_mesh
 from shellgrip.axisym.model import AxisymModel
 from shellgrip.design import GripperDesign
@@ -24,15 +29,7 @@ def test_gent_balloon_pressure_control_through_maximum_and_minimum():
     m = AxisymModel(balloon_mesh(R0, t0, GENT, 8))
     ps = GENT.G * t0 / R0
     V_ref = m.volume_derivatives(np.zeros(m.n_dof))[0]
-    cache = {}
-
-    def evaluate(q):
-        key = q.tobytes()
-        if cache.get("k") != key:
-            _, gU, K = m.energy_derivatives(q)
-            V, gV, HV = m.volume_derivatives(q)
-            cache.update(k=key, v=(gU, K, V, gV, HV))
-        return cache["v"]
+    evaluate = closed_shell_evaluator(m)
 
     lams, ps_num = [], []
 

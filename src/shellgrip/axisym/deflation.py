@@ -581,6 +581,23 @@ def _first_limit_point(dVbar, P, Pscale):
     return None
 
 
+def closed_shell_evaluator(model: AxisymModel):
+    """q -> (grad U, K, V, grad V, Hess V) of a closed shell of revolution, cached for the
+    last state (a Newton iteration's residual and tangent share one evaluation); the
+    ``evaluate`` of :func:`pressure_arclength` and of :func:`volume_controlled_path`."""
+    cache: dict = {}
+
+    def evaluate(q):
+        key = q.tobytes()
+        if cache.get("key") != key:
+            _, gU, K = model.energy_derivatives(q)
+            V, gV, HV = model.volume_derivatives(q)
+            cache.update(key=key, val=(gU, K, V, gV, HV))
+        return cache["val"]
+
+    return evaluate
+
+
 def volume_controlled_path(model: AxisymModel, dV_targets, *, V0: float, P_scale: float,
                            max_cuts: int = 8) -> dict:
     """Equilibria of a closed shell of revolution at prescribed volume changes.
@@ -602,15 +619,7 @@ def volume_controlled_path(model: AxisymModel, dV_targets, *, V0: float, P_scale
     n = model.n_dof
     Fs = P_scale * V0 ** (2.0 / 3.0)
     Vref = model.volume_derivatives(np.zeros(n))[0]
-    cache: dict = {}
-
-    def ev(q):
-        key = q.tobytes()
-        if cache.get("key") != key:
-            _, gU, K = model.energy_derivatives(q)
-            V, gV, HV = model.volume_derivatives(q)
-            cache.update(key=key, val=(gU, K, V, gV, HV))
-        return cache["val"]
+    ev = closed_shell_evaluator(model)
 
     def solve(guess, dV):
         def res(y):

@@ -175,6 +175,15 @@ def free_dome_case(hbar: float = 0.01, load: str = "follower", n_circ: int = 32,
                            time.perf_counter() - t0)
 
 
+def _reference_at(lam_end: float, table: dict):
+    """The reference values tabulated at load factor ``lam_end`` (a key of ``table``)."""
+    for lam, ref in table.items():
+        if abs(lam_end - lam) < 1e-12:
+            return ref
+    raise ValueError(f"lam_end must be one of {sorted(table)} (the load factors with "
+                     f"reference values), got {lam_end}")
+
+
 def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
     """Run the obstacle course; ``quick`` uses the coarse meshes of the tests (with their
     coarse-mesh tolerances), otherwise the meshes quoted in docs/shell-formulation.md."""
@@ -314,6 +323,7 @@ def pullout_cylinder_case(n_circ: int = 36, n_len: int = 24, lam_end: float = 1.
     """
     from shellgrip.shell.static import ArcLengthOptions, solve_arc_length
 
+    ref = _reference_at(lam_end, {1.0: PULLOUT_CYLINDER_REF, 0.5: PULLOUT_CYLINDER_REF_HALF})
     t0 = time.perf_counter()
     R, L, h, E, nu, P = 4.953, 10.35, 0.094, 10.5e6, 0.3125, 40000.0
     mesh = cylinder_patch_mesh(R, L / 2, 0.0, math.pi / 2, n_circ, n_len, pattern)
@@ -334,12 +344,6 @@ def pullout_cylinder_case(n_circ: int = 36, n_len: int = 24, lam_end: float = 1.
         raise ValueError(f"pull-out cylinder {n_circ}x{n_len}: {path.message}")
     u = model.displacements(path.states[-1])
     dt = time.perf_counter() - t0
-    if abs(lam_end - 1.0) < 1e-12:
-        ref = PULLOUT_CYLINDER_REF
-    elif abs(lam_end - 0.5) < 1e-12:
-        ref = PULLOUT_CYLINDER_REF_HALF
-    else:
-        raise ValueError(f"lam_end must be 1.0 or 0.5 (reference points), got {lam_end}")
     limits = ", ".join(f"{v:.3f}" for v in path.limit_points)
     txt = (f"{n_circ}x{n_len} octant, {len(path.lams) - 1} arc-length steps, "
            + (f"load maxima at P/Pmax = {limits}" if limits else "no load maximum"))
@@ -369,6 +373,7 @@ def slit_annulus_case(n_r: int = 10, n_c: int = 80, lam_end: float = 1.0,
     from shellgrip.mesh import mapped_grid
     from shellgrip.shell.static import ArcLengthOptions, solve_arc_length
 
+    ref = _reference_at(lam_end, {1.0: SLIT_ANNULUS_REF, 0.2: SLIT_ANNULUS_REF_02})
     t0 = time.perf_counter()
     Ri, Ro, h, E, P = 6.0, 10.0, 0.03, 21e6, 0.8
 
@@ -391,12 +396,6 @@ def slit_annulus_case(n_r: int = 10, n_c: int = 80, lam_end: float = 1.0,
     path = solve_arc_length(model, f, lam_end, options=opt, log=log)
     if not path.completed:
         raise ValueError(f"slit annulus {n_r}x{n_c}: {path.message}")
-    if abs(lam_end - 1.0) < 1e-12:
-        ref = SLIT_ANNULUS_REF
-    elif abs(lam_end - 0.2) < 1e-12:
-        ref = SLIT_ANNULUS_REF_02
-    else:
-        raise ValueError(f"lam_end must be 1.0 or 0.2 (reference points), got {lam_end}")
     u = model.displacements(path.states[-1])
     dt = time.perf_counter() - t0
     txt = f"{n_r}x{n_c} ({pattern}), {len(path.lams) - 1} arc-length steps"
