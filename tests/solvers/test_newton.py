@@ -54,3 +54,26 @@ def test_arc_length_traces_an_s_curve_through_both_limit_points():
     assert res.lams.max() < 25 and abs(res.lams[x < 0].max() - 2.0) < 0.05
     assert abs(res.lams[(x > -1) & (x < 1.5)].min() + 2.0) < 0.05
     assert np.all(np.diff(x) > 0)  # monotone along the curve: no jump across the fold
+
+
+def test_residual_noise_measures_the_round_off_of_a_position_based_residual():
+    from shellgrip.solvers.newton import residual_noise
+
+    # r(u) = k ((X + u) - X): the residual of a spring written with absolute positions X + u
+    # carries an absolute error of about eps |X| k; written with u alone it has none
+    X, k = 1e3 * np.ones(50), 1e6
+
+    def offset(u):
+        return k * ((X + u) - X)
+
+    def linear(u):
+        return k * u
+
+    def tangent(u):
+        return k * np.eye(50)
+
+    u0 = np.zeros(50)
+    eps_level = np.finfo(float).eps * 1e3 * k * np.sqrt(50)
+    noisy = residual_noise(offset, tangent, u0, 1.0)
+    assert 1e-2 * eps_level < noisy < 10 * eps_level
+    assert residual_noise(linear, tangent, u0, 1.0) <= 1e-3 * eps_level

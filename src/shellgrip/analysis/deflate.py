@@ -49,6 +49,10 @@ class DeflationResult:
         mesh: element counts and DOFs.
         csv_path: the written curve (None without ``out``).
         timings_s: setup / bifurcation checks / total.
+        harmonics: the wave numbers checked (axisym); warnings: list of str (e.g. the first
+            bifurcation at the largest wave number checked).
+        newton: ``{"atol", "residual_noise"}`` of the axisymmetric path (its tolerance on the
+            scaled residual and the measured round-off level).
     """
 
     solver: str
@@ -69,6 +73,9 @@ class DeflationResult:
     csv_path: str | None = None
     timings_s: dict = field(default_factory=dict)
     bifurcations: tuple = ()
+    harmonics: tuple = ()
+    warnings: tuple = ()
+    newton: dict = field(default_factory=dict)
 
     def to_dict(self, curve: bool = True) -> dict:
         d = asdict(self)
@@ -82,7 +89,7 @@ def _plain(o):
 
 
 def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
-            harmonics=range(1, 13), check_bifurcation: bool = True,
+            harmonics=None, check_bifurcation: bool = True,
             stop_at_bifurcation: bool = False, mesh=None, step: float = 0.01,
             resume: bool = False, log=None, method: str = "volume") -> DeflationResult:
     """Deflate the gripper by volume control to dVbar = -to and report its P-V curve.
@@ -92,7 +99,9 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
         solver: ``"axisym"`` or ``"shell"``.
         to: the stroke |dVbar| (SPEC section 4: 0.84).
         out: folder for the CSV (written row by row), ``state.npz`` and ``deflate.json``.
-        harmonics: wave numbers n >= 1 checked for bifurcation (axisym).
+        harmonics: wave numbers n >= 1 checked for bifurcation (axisym; None:
+            :func:`shellgrip.axisym.deflation.default_harmonics`, 1 .. 12 and more for thin
+            shells).
         check_bifurcation: run the harmonic stability checks (axisym).
         stop_at_bifurcation: stop the path at the first bifurcation.
         mesh: axisym: ``(shell_elements, film_elements)`` or None for the defaults.
@@ -119,7 +128,8 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
 
     ensure_x64()
     ns, nf = (None, None) if mesh is None else (int(mesh[0]), int(mesh[1]))
-    opt = DeflationOptions(to=float(to), harmonics=tuple(int(n) for n in harmonics),
+    ns_checked = None if harmonics is None else tuple(int(n) for n in harmonics)
+    opt = DeflationOptions(to=float(to), harmonics=ns_checked,
                            shell_elements=ns, film_elements=nf, step=float(step),
                            step_min=float(step) * 1e-3, step_max=2.5 * float(step),
                            check_bifurcation=check_bifurcation,
@@ -132,7 +142,8 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
         contact_start=r["contact_start"], completed=r["completed"], message=r["message"],
         mesh=r["mesh"], csv_path=str(Path(out) / "pv_curve.csv") if out is not None else None,
         timings_s={**r["timings_s"], "total": time.perf_counter() - t0},
-        bifurcations=tuple(r["bifurcations"]),
+        bifurcations=tuple(r["bifurcations"]), harmonics=tuple(r["harmonics"]),
+        warnings=tuple(r["warnings"]), newton=r["newton"],
     )
     if out is not None:
         (Path(out) / "deflate.json").write_text(json.dumps(res.to_dict(curve=False), indent=2))

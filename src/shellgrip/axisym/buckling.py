@@ -32,7 +32,7 @@ import scipy.linalg as sla
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
 from shellgrip.axisym._jit import single_threaded_blas
-from shellgrip.axisym.model import AxisymModel, cholesky_banded
+from shellgrip.axisym.model import AxisymModel, bandwidth, cholesky_banded
 
 LOADS = ("follower", "dead")
 
@@ -104,17 +104,25 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
         # nev = k Ritz values on a 12-vector Krylov space: 3-5x faster than nev = k + 2
         # (benchmarks/bench_axisym.py) with the same 1e-10 tolerance; if the k
         # largest-real-part values are not all real and positive (a complex pair), retry
-        # with k + 2 and keep the real ones
+        # with k + 2 and keep the real ones.  Few restarts: when the wanted values sit in a
+        # cluster next to many larger negative ones (n = 0, 1 of a thin dome: 80 of them,
+        # 300+ matvecs) the shift-invert below is 5x faster.
+        slow = False
         for nev in (min(k, N - 2), min(k + 2, N - 2)):
             try:
                 mu, V = eigs(M, k=nev, which="LR", tol=1e-10, v0=v0,
-                             ncv=min(N - 1, max(2 * nev + 8, 12)), maxiter=20 * N)
+                             ncv=min(N - 1, max(2 * nev + 8, 12)), maxiter=LR_RESTARTS)
             except ArpackNoConvergence:
-                dense = True
+                slow = True
                 break
             good = (np.abs(mu.imag) <= 1e-6 * np.abs(mu.real)) & (mu.real > 0)
             if good.sum() >= min(k, nev):
                 break
+        if slow:
+            try:
+                mu, V = _shift_invert_largest(A, B, k, v0)
+            except (ArpackNoConvergence, RuntimeError, sla.LinAlgError):
+                dense = True
     if dense:
         mu, V = sla.eig(-B, A, check_finite=False)
         ok = np.isfinite(mu)
@@ -123,6 +131,68 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
     mu, V = mu[real].real, V[:, real].real
     order = np.argsort(-mu)[:k]
     return 1.0 / mu[order], V[:, order]
+
+
+#: Arnoldi restarts of the direct (largest-real-part) iteration before the shift-invert one
+LR_RESTARTS = 1
+
+
+def _shift_invert_largest(A, B, k, v0):
+    """The k largest real eigenvalues mu of -A^-1 B by shift-invert about a bracketing
+    shift tau: (M - tau)^-1 = -(B + tau A)^-1 A.
+
+    tau is found by halving from above while B_s + tau A (B_s the symmetric part of B) is
+    positive definite: by Sylvester's law of inertia no eigenvalue of -A^-1 B_s exceeds
+    such a tau, and the first failure puts the largest one in (tau / 2, tau].  With
+    every mu below tau, the largest mu are the largest-magnitude eigenvalues of the
+    inverted operator.  The bracket is exact for a symmetric B (dead load); the follower
+    load's edge term makes B slightly non-symmetric, which moves the eigenvalues little
+    compared with the factor 2 of the bracket.  Returns the real ones of the k
+    eigenvalues nearest tau, (mu (m,), V (N, m)) with m <= k; raises
+    RuntimeError when no positive eigenvalue exists.
+    """
+    import scipy.sparse as sps
+    from scipy.sparse.linalg import splu
+
+    Bs = 0.5 * (B + B.T)
+    u = min(A.shape[0] - 1, 12)  # the harmonic layouts' band (node-by-node numbering)
+    if np.any(np.triu(np.abs(A) + np.abs(Bs), u + 1)):
+        u = max(bandwidth(A), bandwidth(Bs))
+
+    def pd(t):
+        try:
+            cholesky_banded(Bs + t * A, u)
+            return True
+        except sla.LinAlgError:
+            return False
+
+    tau = 1.0
+    for _ in range(40):
+        if pd(tau):
+            break
+        tau *= 4.0
+    else:
+        raise RuntimeError("no positive-definite shift found")
+    for _ in range(100):  # by quarters, then one half: the bracket (tau / 2, tau]
+        if not pd(0.25 * tau):
+            break
+        tau *= 0.25
+    else:
+        raise RuntimeError("no positive eigenvalue (B_s + tau A stays positive definite)")
+    if pd(0.5 * tau):
+        tau *= 0.5
+    N = A.shape[0]
+    lu = splu(sps.csc_matrix(B + tau * A), permc_spec="MMD_AT_PLUS_A")
+
+    def matvec(x):
+        return -lu.solve(A @ x)
+
+    op = LinearOperator((N, N), matvec=matvec, dtype=float)
+    nu, V = eigs(op, k=min(k, N - 2), which="LM", tol=1e-10, v0=v0,
+                 ncv=min(N - 1, max(2 * k + 8, 12)), maxiter=20 * N)
+    mu = tau + 1.0 / nu
+    real = np.abs(mu.imag) <= 1e-6 * np.abs(mu.real)  # complex pairs are not buckling loads
+    return mu[real], V[:, real]
 
 
 def prebuckling(model: AxisymModel):

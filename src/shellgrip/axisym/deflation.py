@@ -55,7 +55,7 @@ from shellgrip.axisym.contact import FilmShellContact
 from shellgrip.axisym.mesh import gripper_mesh
 from shellgrip.axisym.model import AxisymModel, bandwidth, cholesky_banded
 from shellgrip.solvers.continuation import bordered_matrix
-from shellgrip.solvers.newton import NewtonOptions, newton
+from shellgrip.solvers.newton import NewtonOptions, newton, residual_noise
 
 CSV_FIELDS = ("step", "dVbar", "P_Pa", "P_norm", "strain_energy_J", "iterations",
               "unstable_n", "equator_dr_m", "film_centre_dz_m", "contact_gap_m",
@@ -65,6 +65,26 @@ CSV_FIELDS = ("step", "dVbar", "P_Pa", "P_norm", "strain_energy_J", "iterations"
 #: path-following methods of :func:`gripper_deflation`
 METHODS = ("volume", "arclength")
 
+#: Newton tolerance on the scaled residual (forces / (E hbar^3 R^2), volume / V0), raised
+#: to NOISE_FACTOR times the measured round-off level of the residual where that is higher
+#: (fine meshes, thin shells: see :func:`shellgrip.solvers.newton.residual_noise`)
+NEWTON_ATOL = 2e-8
+NOISE_FACTOR = 10.0
+
+
+def default_harmonics(hbar: float) -> tuple:
+    """Wave numbers checked for bifurcation by default: 1 .. max(12, ceil(4 / sqrt(hbar))).
+
+    The critical wave number of a thin spherical shell grows like hbar^(-1/2) (the
+    classical sphere buckling wavelength is about 2 pi sqrt(R h) / (12 (1 - nu^2))^(1/4)).
+    On the gripper at hbar = 0.005 the first bifurcation is n = 17 with tbar = 0.05 and
+    n = 41 with tbar = 0.005 (docs/axisym.md), i.e. up to 2.9 / sqrt(hbar): a fixed 1..12
+    would miss both and report a later bifurcation.
+    """
+    if not hbar > 0:
+        raise ValueError(f"hbar must be > 0, got {hbar!r}")
+    return tuple(range(1, max(12, math.ceil(4.0 / math.sqrt(hbar))) + 1))
+
 
 @dataclass(frozen=True)
 class DeflationOptions:
@@ -72,7 +92,9 @@ class DeflationOptions:
 
     Attributes:
         to: stroke |dVbar| at the end (SPEC section 4: 0.84).
-        harmonics: wave numbers checked for bifurcation (n >= 1).
+        harmonics: wave numbers checked for bifurcation (n >= 1); None:
+            :func:`default_harmonics` of the design's hbar.  The result warns when the first
+            bifurcation is at the largest wave number checked (a higher one may come first).
         shell_elements, film_elements: meridian elements (None: mesh defaults).
         step, step_min, step_max: volume steps in dVbar.
         check_bifurcation: run the harmonic checks.
@@ -94,7 +116,7 @@ class DeflationOptions:
     """
 
     to: float = 0.84
-    harmonics: tuple = tuple(range(1, 13))
+    harmonics: tuple | None = None
     shell_elements: int | None = None
     film_elements: int | None = None
     step: float = 0.01
@@ -112,7 +134,8 @@ class DeflationOptions:
     def __post_init__(self):
         if not 0 < self.to < 1:
             raise ValueError(f"to (the stroke |dVbar|) must lie in (0, 1), got {self.to!r}")
-        if any(int(n) < 1 for n in self.harmonics):
+        if self.harmonics is not None and (not len(self.harmonics)
+                                           or any(int(n) < 1 for n in self.harmonics)):
             raise ValueError(f"bifurcation harmonics must be >= 1, got {self.harmonics!r}")
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
@@ -141,6 +164,10 @@ class GripperPath:
         self.n = self.model.n_dof
         self._cache = None
         self._band: dict[int, int] = {}
+        scale = np.append(self.model.state_scale(design.R), self.Pscale)
+        self.noise = residual_noise(lambda y: self.residual(y, 0.0), self.tangent,
+                                    np.zeros(self.n + 1), scale)
+        self.atol = max(NEWTON_ATOL, NOISE_FACTOR * self.noise)
 
     def split(self, y):
         return y[: self.n], float(y[self.n])
@@ -170,9 +197,10 @@ class GripperPath:
         return bordered_matrix((K + P * HV) / self.Fscale, gV / self.Fscale, gV / self.V0, 0.0)
 
     def solve_at(self, y_guess, target):
-        # residuals are scaled (forces by E hbar^3 R^2, volume by V0): 1e-8 is far below
-        # any physical effect and above the round-off floor (~3e-9 seen on the default mesh)
-        opt = NewtonOptions(rtol=0.0, atol=2e-8, max_iter=14, line_search=True,
+        # residuals are scaled (forces by E hbar^3 R^2, volume by V0): 2e-8 is far below
+        # any physical effect; self.atol raises it above the round-off level of thin
+        # shells on fine meshes (5e-9 on the default mesh, 3e-7 at 120 shell elements)
+        opt = NewtonOptions(rtol=0.0, atol=self.atol, max_iter=14, line_search=True,
                             max_backtracks=6)
         return newton(lambda y: self.residual(y, target), self.tangent, y_guess, options=opt)
 
@@ -268,7 +296,10 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
         first loss of stability of every harmonic, in the order met, located to the volume
         step), ``first_limit_point`` ({dVbar, P_Pa, P_norm} or None), ``contact_start``
         ({dVbar, P_Pa, dVbar_bracket} or None: the first point with a non-positive gap);
-        ``completed``, ``message``, ``mesh``, ``V0_m3``,
+        ``harmonics`` (the wave numbers checked), ``warnings`` (list of str),
+        ``completed``, ``message``, ``mesh``, ``newton`` ({atol, residual_noise}: the
+        tolerance used on the scaled residual and the round-off level it was raised
+        above), ``V0_m3``,
         ``timings_s``.
     """
     opt = options or DeflationOptions()
@@ -324,7 +355,8 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
     message = "reached the end of the stroke"
     completed = False
     t_checks = 0.0
-    harmonics = [int(k) for k in opt.harmonics]
+    harmonics = sorted({int(k) for k in (opt.harmonics if opt.harmonics is not None
+                                         else default_harmonics(design.hbar))})
 
     def accept(y_old, t_old, y_new, t_new, iters):
         """Check, record and log a converged point; True when the path should stop."""
@@ -378,8 +410,15 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
         # steps locate it
         contact = {"dVbar": float(dVbar[i]), "P_Pa": float(P[i]),
                    "dVbar_bracket": [float(dVbar[max(i - 1, 0)]), float(dVbar[i])]}
+    warnings = []
+    if (opt.check_bifurcation and bifurcation is not None and len(harmonics) > 1
+            and bifurcation["n"] == harmonics[-1]):
+        warnings.append(f"the first bifurcation is at the largest wave number checked "
+                        f"(n = {harmonics[-1]}); a higher one may come first: check more "
+                        "harmonics")
     return {
         "dVbar": dVbar, "P_Pa": P, "P_norm": P / path.Pscale,
+        "harmonics": harmonics if opt.check_bifurcation else [], "warnings": warnings,
         "equator_dr_m": np.array([r["equator_dr_m"] for r in rows]),
         "film_centre_dz_m": np.array([r["film_centre_dz_m"] for r in rows]),
         "contact_gap_m": gaps,
@@ -395,6 +434,7 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
         "mesh": {"shell_elements": path.mesh.branches[0].n_elements,
                  "film_elements": path.mesh.branches[1].n_elements,
                  "state_dofs": n, "harmonic_dofs": path.model.harmonic_dofs(2)[2]},
+        "newton": {"atol": path.atol, "residual_noise": path.noise},
         "V0_m3": path.V0, "E_Pa": path.E,
         "timings_s": {"setup": t_setup - t_start, "bifurcation_checks": t_checks,
                       "total": time.perf_counter() - t_start},
@@ -536,7 +576,7 @@ def _trace_arclength(path, opt, y, target, accept, message):
                              x_scale=path.model.state_scale(path.design.R) * math.sqrt(n),
                              callback=callback, volume_sense=-1.0, ds=ds,
                              ds_max=10.0 * opt.step_max, ds_min=ds * 1e-4,
-                             max_steps=opt.max_steps)
+                             max_steps=opt.max_steps, tol=path.atol)
     if state["fail"]:
         return False, state["fail"]
     if state["done"]:

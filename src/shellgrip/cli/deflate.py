@@ -18,7 +18,8 @@ def register(app: typer.Typer) -> None:
         R: str = typer.Option("25mm", "--R", help="shell mid-surface radius (default unit mm)."),
         solver: str = typer.Option("axisym", help="axisym (shell of revolution) or shell (3D)."),
         to: float = typer.Option(0.84, help="stroke |dVbar| at the end."),
-        harmonics: str = typer.Option("1:12", help="wave numbers checked for bifurcation."),
+        harmonics: str = typer.Option("auto", help="wave numbers checked for bifurcation "
+                                      "(N1:N2 or a list; auto: 1..max(12, 4/sqrt(hbar)))."),
         no_bifurcation: bool = typer.Option(False, help="skip the harmonic checks."),
         stop_at_bifurcation: bool = typer.Option(False, help="stop at the first bifurcation."),
         mesh: str = typer.Option(None, help="SHELL,FILM meridian elements (axisym); "
@@ -70,7 +71,8 @@ def register(app: typer.Typer) -> None:
                                          param_hint="--mesh") from None
         log = None if quiet else (lambda s: echo(s, quiet=json_out))
         res = deflate(design, solver=solver, to=to, out=out,
-                      harmonics=[n for n in parse_harmonics(harmonics) if n >= 1],
+                      harmonics=None if harmonics == "auto"
+                      else [n for n in parse_harmonics(harmonics) if n >= 1],
                       check_bifurcation=not no_bifurcation,
                       stop_at_bifurcation=stop_at_bifurcation, mesh=m, step=step,
                       resume=resume, log=log, method=method or "volume")
@@ -89,6 +91,8 @@ def register(app: typer.Typer) -> None:
         if lp:
             echo(f"first axisymmetric limit point: dVbar = {lp['dVbar']:.4f}, "
                  f"P = {lp['P_Pa']:.4g} Pa")
+        for w in res.warnings:
+            echo(f"warning: {w}")
         if res.contact_start:
             echo(f"film touches the shell at dVbar = {res.contact_start['dVbar']:.4f}")
         if res.csv_path:

@@ -122,3 +122,27 @@ def newton(residual: Callable, tangent: Callable, x0, *, solve: Callable | None 
             return NewtonResult(x, False, it, tuple(hist), "line search failed")
     return NewtonResult(x, False, opt.max_iter, tuple(hist),
                         f"no convergence in {opt.max_iter} iterations")
+
+
+def residual_noise(residual: Callable, tangent: Callable, x, scale, *, samples: int = 4,
+                   relative: float = 1e-12, seed: int = 0) -> float:
+    """Round-off level of ``residual`` near x: the largest ||r(x + d) - r(x) - K d|| over
+    a few random perturbations d of size ``relative * scale`` (per component).
+
+    A Newton tolerance below this level cannot be met however good the step is: a
+    residual built from positions X + u (rather than from the displacements u) carries an
+    absolute error of about eps |X| times the stiffness, which grows with mesh refinement
+    and with the ratio of membrane to bending stiffness.  The perturbation is large enough
+    to change the floating-point state and small enough that the second-order Taylor
+    remainder is far below the round-off; the linear part K d is subtracted.
+    """
+    x = np.asarray(x, dtype=float)
+    scale = np.broadcast_to(np.asarray(scale, dtype=float), x.shape)
+    r0 = np.asarray(residual(x), dtype=float)
+    K = tangent(x)
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(samples):
+        d = relative * scale * rng.standard_normal(x.shape)
+        worst = max(worst, float(np.linalg.norm(np.asarray(residual(x + d)) - r0 - K @ d)))
+    return worst

@@ -78,9 +78,13 @@ def case_function(solver: str):
         raise ValueError(f"custom case function {solver!r} cannot be imported: {exc}") from None
 
 
-#: harmonics the screen checks for bifurcation: the two-lobe mode n = 2 and up (n = 1 is
-#: not one of SPEC's regime signatures; ``options={"harmonics": [1, ...]}`` adds it)
-SCREEN_HARMONICS = tuple(range(2, 13))
+def screen_harmonics(hbar: float) -> tuple:
+    """Harmonics the screen checks for bifurcation: the two-lobe mode n = 2 and up to
+    :func:`shellgrip.axisym.deflation.default_harmonics` (more for thin shells).  n = 1 is
+    not one of SPEC's regime signatures; ``options={"harmonics": [1, ...]}`` adds it."""
+    from shellgrip.axisym.deflation import default_harmonics
+
+    return tuple(n for n in default_harmonics(hbar) if n >= 2)
 
 
 def axisym_screen(design, settings: SweepSettings) -> dict:
@@ -108,7 +112,7 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
     from shellgrip.sweep.screen import screen_regime
 
     opts = dict(settings.options)
-    harmonics = tuple(int(n) for n in opts.pop("harmonics", SCREEN_HARMONICS))
+    harmonics = tuple(int(n) for n in opts.pop("harmonics", screen_harmonics(design.hbar)))
     film = int(opts.pop("film_elements", GRIPPER_FILM_ELEMENTS))
     unknown = sorted(set(opts) - {"step"})
     if unknown:
