@@ -70,6 +70,24 @@ def main(quick: bool = False) -> None:
         print(f"{hb:6.3f} {r.mesh['elements']:8d} {1e3 * c.wall / reps:8.1f} "
               f"{1e3 * c.cpu / reps:8.1f} {r.lowest['n']:3d} {r.P_norm:8.4f}")
 
+    print("\n== 2b. eigenvalue strategy, hbar 0.005 dome: direct Arnoldi only vs with the "
+          "shift-invert fallback (alternating, medians of 7 x 5 calls) ==")
+    import shellgrip.axisym.buckling as bk
+
+    d = Dome.from_normalized(0.005)
+    default_restarts = bk.LR_RESTARTS
+    times = {"direct only": [], "with fallback": []}
+    for _ in range(7):
+        for label, restarts in (("direct only", 10**6), ("with fallback", default_restarts)):
+            bk.LR_RESTARTS = restarts
+            with _Clock() as c:
+                for _ in range(5):
+                    r = buckle(d, modes=1)
+            times[label].append(1e3 * c.wall / 5)
+    bk.LR_RESTARTS = default_restarts
+    for label, v in times.items():
+        print(f"{label:>14}: median {np.median(v):6.1f} ms, min {min(v):6.1f} ms")
+
     print("\n== 5. P_c/(E hbar^3) at theta = 90 deg (lowest n), error vs #3b (n = 2) ==")
     print(f"{'hbar':>6} {'load':>9} {'n':>3} {'P_norm':>8} {'#3b':>8} {'error %':>8}")
     for hb in (0.01, 0.02, 0.05, 0.1):
@@ -122,7 +140,29 @@ def main(quick: bool = False) -> None:
               f"{r['contact_gap_m'].min() / d.t:9.4f} {r['contact_force_N'][-1]:8.3f} "
               f"{r['P_norm'][-1]:8.4f}")
     limit_point_case()
+    thin_gripper_case()
     print(f"end: {_load()}")
+
+
+def thin_gripper_case() -> None:
+    """8. The thinnest gripper shells (hbar 0.005) to their first bifurcation, default
+    harmonics (1..57), two meridian meshes."""
+    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
+    from shellgrip.design import GripperDesign
+
+    print("\n== 8. thin gripper shells (hbar 0.005) to the first bifurcation ==")
+    print(f"{'tbar':>6} {'shell el':>8} {'wall s':>7} {'n':>3} {'dVbar':>8} {'P_norm':>8} "
+          f"{'atol':>8} {'noise':>8}")
+    for tbar in (0.05, 0.005):
+        for ne in (40, 80):
+            d = GripperDesign.from_normalized(0.005, tbar)
+            with _Clock() as c:
+                r = gripper_deflation(d, DeflationOptions(to=0.4, shell_elements=ne,
+                                                          stop_at_bifurcation=True))
+            b = r["first_bifurcation"] or {"n": -1, "dVbar": math.nan, "P_norm": math.nan}
+            print(f"{tbar:6.3f} {ne:8d} {c.wall:7.1f} {b['n']:3d} {b['dVbar']:8.4f} "
+                  f"{b['P_norm']:8.3f} {r['newton']['atol']:8.1e} "
+                  f"{r['newton']['residual_noise']:8.1e}")
 
 
 def limit_point_case() -> None:

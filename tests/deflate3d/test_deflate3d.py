@@ -122,6 +122,16 @@ def test_classification_of_runs_that_stop():
     assert m["regime"] == 0
     m = _metrics(dv[:21], P[:21], eq[:21], ring, opt, stopped=False)
     assert m["regime"] == 3
+    # the same readings, but the integrator stopped because a step gained energy from
+    # nothing: a numerical instability, not a snap (session 3, the (0.04, 0.06) design)
+    from shellgrip.analysis.deflate3d import final_metrics
+
+    newton_stop = "no convergence at t = 16.2 s with dt = dt_min"
+    m = final_metrics(dv, P, eq, ring, opt, newton_stop)
+    assert m["regime"] == 1 and m["onset"].method == "snap_unresolved"
+    energy_stop = "energy grows by 0.00182 J in one step at t = 16.2325 s"
+    m = final_metrics(dv, P, eq, ring, opt, energy_stop)
+    assert m["regime"] == 0 and "gained energy" in m["regime_name"]
 
 
 def test_cli_entry_rejects_bad_options_before_computing():

@@ -96,3 +96,44 @@ def test_options_validation():
         DynamicsOptions(alpha=0.2)
     with pytest.raises(ValueError, match="dt_min"):
         DynamicsOptions(dt_min=1.0, dt_initial=0.1)
+
+
+def _bouncing_ball(energy_tol):
+    # a 1 kg ball dropped from 10 mm onto a stiff one-sided spring (a penalty contact):
+    # exactly, no energy is lost or gained, so it returns to 10 mm after each bounce
+    m, g, kc, h0 = 1.0, 9.81, 1e6, 0.01
+
+    def internal(u):
+        return np.array([kc * min(u[0], 0.0)]), np.array([[kc if u[0] < 0 else 0.0]])
+
+    sys_ = DynamicsSystem(mass=np.array([m]), internal=internal,
+                          energy=lambda u: 0.5 * kc * min(u[0], 0.0) ** 2,
+                          external=lambda t: np.array([-m * g]))
+    o = DynamicsOptions(t_end=0.5, dt_initial=0.005, dt_min=1e-7, dt_max=0.005, alpha=0.0,
+                        rayleigh_beta=0.0, rtol=1e-12, atol=1e-12, energy_tol=energy_tol)
+    r = integrate(sys_, np.array([h0]), o)
+    u = np.array([x[0] for x in r.u])
+    # mechanical energy incl. gravity's potential, relative to the initial m g h0
+    E = (np.array(r.kinetic) + np.array(r.strain) + m * g * u) / (m * g * h0)
+    return r, E
+
+
+def test_energy_check_stops_penalty_contact_from_gaining_energy():
+    # the trapezoidal rule with a non-smooth penalty force gains energy at the impacts
+    # (here 17x over 0.5 s: the ball bounces far above its start); with the energy check the
+    # gaining steps are retried with smaller dt and the energy never exceeds its start
+    plain, E_plain = _bouncing_ball(None)
+    assert E_plain.max() > 2.0 and plain.energy_rejections == 0
+    checked, E = _bouncing_ball(1e-3)
+    assert checked.energy_rejections > 0
+    assert E.max() <= 1.0 + 1e-3 * len(E)
+    assert min(checked.t[i + 1] - checked.t[i] for i in range(len(checked.t) - 1)) < 0.005
+    assert checked.t[-1] == pytest.approx(0.5)
+
+
+def test_energy_check_leaves_a_smooth_oscillator_alone():
+    sys_, m, k, _ = oscillator()
+    opts = DynamicsOptions(t_end=1.0, dt_initial=0.002, dt_min=0.002, dt_max=0.002, alpha=-0.05,
+                           rayleigh_beta=0.01, grow=1.0, rtol=1e-11, energy_tol=1e-3)
+    res = integrate(sys_, np.array([0.01]), opts)
+    assert res.energy_rejections == 0 and res.t[-1] == pytest.approx(1.0)

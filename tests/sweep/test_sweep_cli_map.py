@@ -105,3 +105,7 @@ def test_bad_flags_give_clean_errors(tmp_path):
     res = runner.invoke(app, ["sweep", "run", "--design", "0.05", "--store",
                               str(tmp_path / "x.sqlite")])
     assert res.exit_code == 2 and "HBAR,TBAR" in res.output
+    res = runner.invoke(app, ["sweep", "run", "--design", "0.05,0.04", "--screen",
+                              "--shell-mesh", "10", "--store", str(tmp_path / "x.sqlite")])
+    assert res.exit_code == 2 and "multiple of 4" in res.output
+    assert not (tmp_path / "x.sqlite").exists()  # refused before any case ran

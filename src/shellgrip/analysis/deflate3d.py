@@ -81,6 +81,13 @@ class Deflate3DOptions:
             through each other (the earlier behaviour, for comparison).
         contact_stiffness: penalty stiffness (Pa/m); None: the softer material's E over
             the smaller thickness.
+        energy_tol: dynamic: reject (and retry with a smaller dt) a step whose kinetic +
+            strain + contact energy grows by more than this fraction beyond the work of
+            the cavity pressure (:class:`~shellgrip.solvers.dynamics.DynamicsOptions`);
+            with penalty contact HHT can otherwise gain energy from nothing (measured:
+            pressure swings of +-30 kPa and a false "snap" on the (0.04, 0.06) design).
+            The reference energy has a floor of E hbar^3 V0 / 100 (the start from rest).
+            None: no check.
     """
 
     to: float = 0.84
@@ -108,6 +115,7 @@ class Deflate3DOptions:
     max_increments: int = 2000
     contact: bool = True
     contact_stiffness: float | None = None
+    energy_tol: float | None = 0.02
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -298,7 +306,7 @@ def build_model(design, options: Deflate3DOptions):
 
 class _Timer:
     def __init__(self):
-        self.t = {"assembly_s": 0.0, "volume_s": 0.0, "output_s": 0.0}
+        self.t = {"assembly_s": 0.0, "volume_s": 0.0, "energy_s": 0.0, "output_s": 0.0}
 
     def wrap(self, key, func):
         def f(*a):
@@ -388,8 +396,7 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     timings["path_s"] = t_path
     timings["linear_solve_and_other_s"] = t_path - sum(timer.t.values())
     arr = {k: np.array(v) for k, v in rec.items()}
-    metrics = _metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped is not None,
-                       snap_check=options.method == "dynamic")
+    metrics = final_metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped)
     elapsed = time.perf_counter() - t_start
     files = dict(writer.files)
     res = Deflation3D(
@@ -441,6 +448,24 @@ def unresolved_snap_drop(P) -> float:
     return float((p[k] - p[k:].min()) / p[k])
 
 
+def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None) -> dict:
+    """Regime metrics of a finished or stopped run (``stopped``: the stop message or None).
+
+    A run stopped by the integrator's energy check (:data:`ENERGY_STOP`) stopped in a
+    numerical instability -- energy from nothing, not a snap, which only releases strain
+    energy -- so its last readings are not physics and no snap is read from them: the
+    regime is 0 (undetermined)."""
+    energy_stop = stopped is not None and ENERGY_STOP in stopped
+    m = _metrics(dv, P, eq, eq_ref, options, stopped is not None,
+                 snap_check=options.method == "dynamic" and not energy_stop)
+    if energy_stop:
+        reached = float(dv[-1]) if len(dv) else math.nan
+        m["regime_name"] = (f"undetermined (run stopped at dVbar {reached:.3f}: the integrator "
+                            f"gained energy; up to there M_DC {m['M_DC']:.3g}, M_CF "
+                            f"{m['M_CF']:.3g})")
+    return m
+
+
 def _metrics(dv, P, eq, eq_ref, options, stopped: bool = False, snap_check: bool = True
              ) -> dict:
     """Regime metrics of a run.  A dynamic run that stopped is classified only if it
@@ -477,6 +502,10 @@ def _metrics(dv, P, eq, eq_ref, options, stopped: bool = False, snap_check: bool
             "M_CF_max": float(cf.max()), "onset": onset, "onset_nonaxisym_dVbar": nonaxi}
 
 
+#: the words of :func:`shellgrip.solvers.dynamics.integrate`'s energy-check stop
+ENERGY_STOP = "energy grows by"
+
+
 class _PathStopped(RuntimeError):
     def __init__(self, message, u):
         super().__init__(message)
@@ -498,13 +527,18 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
 
     system = DynamicsSystem(mass=model.free_mass(),
                             internal=timer.wrap("assembly_s", model.internal),
-                            energy=None, constraint=timer.wrap("volume_s", constraint))
+                            energy=timer.wrap("energy_s", model.potential_energy)
+                            if o.energy_tol is not None else None,
+                            constraint=timer.wrap("volume_s", constraint))
     d = model.design
     f_scale = d.shell.E * d.hbar ** 3 * d.R ** 2
     dopt = DynamicsOptions(t_end=o.period, dt_initial=o.dt_initial, dt_min=o.dt_min,
                            dt_max=o.dt_max, alpha=o.alpha, rayleigh_beta=o.rayleigh_beta,
                            rtol=o.rtol, atol=o.rtol * f_scale, max_iterations=o.max_iterations,
-                           damping_tangent=o.damping_tangent)
+                           damping_tangent=o.damping_tangent, energy_tol=o.energy_tol,
+                           # the work of the pressure scale over 1 % of the stroke: the
+                           # floor of the reference energy near the start
+                           energy_scale=d.shell.E * d.hbar ** 3 * V0 * 0.01)
     u0 = np.zeros(model.n_free)
     log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)
     last = {"u": u0}

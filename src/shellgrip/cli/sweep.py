@@ -117,6 +117,9 @@ def run_cmd(
                                             "3D for the designs the screen calls uncertain."),
     solver: str = typer.Option(None, help="axisym (screen) or shell (3D) [default axisym]."),
     mesh: int = typer.Option(None, help="solver mesh size (solver default if omitted)."),
+    shell_mesh: int = typer.Option(None, help="with --screen: 3D equator nodes (a multiple of "
+                                              "4) for the uncertain designs [default: the 3D "
+                                              "default mesh]."),
     to: float = typer.Option(None, help="deflation stroke |dVbar| [default 0.84]."),
     dv_step: float = typer.Option(None, help="dVbar step for M_DC [default 0.01]."),
     dc_threshold: float = typer.Option(None, help="M_DC threshold [default 0.15]."),
@@ -143,6 +146,9 @@ def run_cmd(
     if solver is not None and solver not in ("axisym", "shell"):
         raise typer.BadParameter(f"expected axisym or shell, got {solver!r}",
                                  param_hint="--solver")
+    if shell_mesh is not None and (shell_mesh < 8 or shell_mesh % 4):
+        raise typer.BadParameter(f"expected a multiple of 4 >= 8, got {shell_mesh}",
+                                 param_hint="--shell-mesh")
     if resume:
         if not store.exists():
             raise ValueError(f"--resume: store {store} does not exist")
@@ -162,7 +168,7 @@ def run_cmd(
     out = dataclasses.asdict(rep)
     if screen and not rep.interrupted:
         out["screen"] = run_screen_stage(defn, store, workers=workers, scheduler=scheduler,
-                                         progress=progress, log=log)
+                                         progress=progress, log=log, shell_mesh=shell_mesh)
         with SweepStore(store, readonly=True) as st:
             out["counts"], out["timings"] = st.counts(), st.timings()
     if map_png:
@@ -181,8 +187,12 @@ def run_cmd(
         raise typer.Exit(130)
 
 
-def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None, log=None):
-    """3D runs for the designs the axisymmetric screen of ``defn`` marked uncertain."""
+def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None, log=None,
+                     shell_mesh: int | None = None):
+    """3D runs for the designs the axisymmetric screen of ``defn`` marked uncertain
+    (``shell_mesh``: their equator nodes; None: the 3D default mesh)."""
+    if shell_mesh is not None and (shell_mesh < 8 or shell_mesh % 4):
+        raise ValueError(f"shell_mesh must be a multiple of 4 and >= 8, got {shell_mesh}")
     from shellgrip.sweep.cases import shell_available
     from shellgrip.sweep.definition import Case, SweepDefinition
     from shellgrip.sweep.executors import run_sweep
@@ -197,7 +207,9 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     if not unc:
         info["message"] = "screen: no uncertain designs, nothing to run in 3D"
         return info
-    cases = tuple(Case(c.design, c.settings.replace(solver="shell")) for c in unc)
+    cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=shell_mesh,
+                                                    options={}))
+                  for c in unc)
     rep = run_sweep(SweepDefinition(cases, "list"), store, workers=workers,
                     scheduler=scheduler, progress=progress, log=log, record_definition=False)
     info["sent_to_3d"] = len(cases)

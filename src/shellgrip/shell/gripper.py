@@ -367,6 +367,15 @@ class GripperModel:
     def strain_energy(self, u_free) -> float:
         return self.shell.strain_energy(self.full(u_free))
 
+    def potential_energy(self, u_free) -> float:
+        """Strain energy plus the penalty contact energy (J): the potential whose
+        gradient is :meth:`internal`'s force."""
+        d = self.full(u_free)
+        e = self.shell.strain_energy(d)
+        if self.contact is not None:
+            e += self.contact.energy(self.shell.deformed_points(d))
+        return float(e)
+
     def free_mass(self) -> np.ndarray:
         return self.mass[self.shell.free]
 

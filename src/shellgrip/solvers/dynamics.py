@@ -62,6 +62,16 @@ class DynamicsOptions:
     damping_tangent: str = "current"
     grow: float = 1.5
     cut: float = 0.25
+    # step acceptance by the energy balance (needs DynamicsSystem.energy): a converged step
+    # whose kinetic + potential energy grows by more than energy_tol * (kinetic + potential
+    # + external work so far) beyond the work done on the system in the step (minus the
+    # Rayleigh dissipation) is rejected and retried with a smaller dt; at dt_min the run
+    # stops.  HHT is dissipative for linear systems, not for non-smooth ones (penalty
+    # contact), where a step can gain energy from nothing.  None: no check.
+    # energy_scale (J): a floor under that reference energy, so that the first steps from
+    # rest (all energies ~0, the start-up impulse of a constraint) are not judged against 0
+    energy_tol: float | None = None
+    energy_scale: float = 0.0
 
     def __post_init__(self):
         if not (-1 / 3 - 1e-12 <= self.alpha <= 0):
@@ -71,6 +81,8 @@ class DynamicsOptions:
                              f"{self.dt_min}, {self.dt_initial}, {self.dt_max}")
         if self.rayleigh_beta < 0:
             raise ValueError(f"Rayleigh beta must be >= 0 s, got {self.rayleigh_beta}")
+        if self.energy_tol is not None and not self.energy_tol > 0:
+            raise ValueError(f"energy_tol must be > 0 or None, got {self.energy_tol}")
         if self.damping_tangent not in ("current", "step_start"):
             raise ValueError("damping_tangent must be 'current' or 'step_start', got "
                              f"{self.damping_tangent!r}")
@@ -83,7 +95,8 @@ class DynamicsSystem:
     Attributes:
         mass: (n,) lumped mass (kg).
         internal: u -> (f_int (n,), K_t (n, n)), internal force (N) and tangent (N/m).
-        energy: u -> strain energy (J), for the energy log (optional).
+        energy: u -> potential energy (J): strain plus any penalty (contact) energy, for
+            the energy log and the energy-balance step check (optional).
         external: t -> f_ext (n,) (N) (optional).
         constraint: (u, t) -> (g, dg (n,), d2g (n, n) or None): a scalar constraint
             g(u, t) = 0 with multiplier lam (optional).
@@ -110,8 +123,10 @@ class DynamicsResult:
     strain: list = field(default_factory=list)
     iterations: list = field(default_factory=list)
     dissipated: list = field(default_factory=list)
+    work: list = field(default_factory=list)
     elapsed_s: float = 0.0
     stopped: str | None = None
+    energy_rejections: int = 0
 
 
 def _as_sparse(K):
@@ -157,15 +172,23 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     res = DynamicsResult()
     scale = max(np.linalg.norm(f_n[free]), np.linalg.norm(np.atleast_1d(fe_n)), 1e-30)
 
+    def potential(uu):
+        return float(system.energy(uu)) if system.energy is not None else math.nan
+
+    energy_check = o.energy_tol is not None and system.energy is not None
+    U_n = potential(u) if (energy_check or system.energy is not None) else math.nan
+    work = 0.0
+
     def record(it_count, dissip):
         res.t.append(t)
         res.u.append(u.copy())
         res.v.append(v.copy())
         res.lam.append(lam)
         res.kinetic.append(0.5 * float(v @ (m * v)))
-        res.strain.append(float(system.energy(u)) if system.energy is not None else math.nan)
+        res.strain.append(U_n)
         res.iterations.append(it_count)
         res.dissipated.append(dissip)
+        res.work.append(work)
 
     record(0, 0.0)
     dt = o.dt_initial
@@ -245,8 +268,32 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 raise DynamicsError(res.stopped, res)
             dt = max(o.dt_min, dt * o.cut)
             continue
+        d_step = float(v1 @ (o.rayleigh_beta * (K1 @ v1))) * dt
+        # work of the external and constraint forces over the step (trapezoid rule)
+        du_step = u1 - u
+        fw_n = fe_n + (lam * dg_n if dg_n is not None else 0.0)
+        fw_1 = fe1 + (lam1 * dg1 if dg1 is not None else 0.0)
+        w_step = float(0.5 * np.dot(np.broadcast_to(fw_n + fw_1, du_step.shape), du_step))
+        U_1 = potential(u1) if system.energy is not None else math.nan
+        if energy_check:
+            E_n = 0.5 * float(v @ (m * v)) + U_n
+            E_1 = 0.5 * float(v1 @ (m * v1)) + U_1
+            excess = E_1 - E_n - w_step + d_step
+            budget = o.energy_tol * max(abs(E_n), abs(E_1), abs(work), o.energy_scale, 1e-300)
+            if excess > budget:
+                res.energy_rejections += 1
+                if dt <= o.dt_min * (1 + 1e-9):
+                    res.elapsed_s = time.perf_counter() - t0
+                    res.stopped = (f"energy grows by {excess:.3g} J in one step at t = {t1:.6g} s "
+                                   f"with dt = dt_min = {dt:.3g} s (tolerance {budget:.3g} J): "
+                                   "the integration is unreliable here (non-smooth contact?)")
+                    raise DynamicsError(res.stopped, res)
+                dt = max(o.dt_min, dt * o.cut)
+                continue
         # accept
-        dissipated += float(v1 @ (o.rayleigh_beta * (K1 @ v1))) * dt
+        dissipated += d_step
+        work += w_step
+        U_n = U_1
         u, v, a, lam, t = u1, v1, a1, lam1, t1
         f_n, K_n, fe_n, dg_n = f1, K1, fe1, dg1
         damping_n = damp1
