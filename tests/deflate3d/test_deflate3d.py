@@ -3,6 +3,7 @@ an analytic pre-buckling stiffness."""
 
 import csv
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -149,3 +150,40 @@ def test_cli_entry_rejects_bad_options_before_computing():
     with pytest.raises(ValueError, match="method"):
         Deflate3DOptions(method="explicit")
     assert Deflate3DOptions(method="arclength").method == "static"
+
+
+def test_interrupted_dynamic_run_resumes_to_the_same_curve(tmp_path):
+    """Kill a run (an exception from its progress callback, as Ctrl-C would) after 6
+    increments, resume it from its checkpoint: the curve equals an uninterrupted run's."""
+    opt = Deflate3DOptions(to=0.05, period=20.0 * 0.05 / 0.84, mesh=COARSE, imperfection=0.0,
+                           dt_initial=0.05, snapshot_dv=0.02)
+    ref = deflate3d(GripperDesign(), opt, progress=False)
+
+    class Kill(Exception):
+        pass
+
+    seen = []
+
+    def killer(line):
+        seen.append(line)
+        if len(seen) == 6:
+            raise Kill
+
+    out = tmp_path / "run"
+    with pytest.raises(Kill):
+        deflate3d(GripperDesign(), opt, out=out, progress=killer, checkpoint_every=0.0)
+    assert (out / "checkpoint.npz").exists()
+    lines = []
+    res = deflate3d(GripperDesign(), opt, out=out, progress=lines.append, resume=True)
+    assert any("resuming at increment" in s for s in lines)
+    assert res.stopped is None and res.increments == ref.increments
+    assert np.allclose(res.P, ref.P, rtol=1e-9, atol=1e-9)
+    assert np.allclose(res.dVbar, ref.dVbar, rtol=0, atol=1e-12)
+    with open(out / "curve.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["increment"]) for r in rows] == list(range(len(ref.P)))
+    # a checkpoint of other options is not resumed: the run starts again and says so
+    other = replace(opt, to=0.04)
+    lines = []
+    deflate3d(GripperDesign(), other, out=out, progress=lines.append, resume=True)
+    assert any("starting from the beginning" in s for s in lines)

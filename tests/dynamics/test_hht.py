@@ -137,3 +137,32 @@ def test_energy_check_leaves_a_smooth_oscillator_alone():
                            rayleigh_beta=0.01, grow=1.0, rtol=1e-11, energy_tol=1e-3)
     res = integrate(sys_, np.array([0.01]), opts)
     assert res.energy_rejections == 0 and res.t[-1] == pytest.approx(1.0)
+
+
+def test_restart_from_a_step_state_continues_exactly():
+    # stop after 12 steps, continue from the reported state: the same trajectory as one run
+    # (frozen damping tangent, whose damping force depends on the previous step's K)
+    k = 50.0
+
+    def internal(u):
+        return k * u + 40.0 * u**3, np.diag(k + 120.0 * u**2)
+
+    sys_ = DynamicsSystem(mass=np.array([2.0, 1.0]), internal=internal,
+                          energy=lambda u: float(0.5 * k * u @ u + 10.0 * np.sum(u**4)),
+                          external=lambda t: np.array([3.0 * t, -1.0]))
+    opts = DynamicsOptions(t_end=1.0, dt_initial=0.01, dt_max=0.05, alpha=-0.1,
+                           damping_tangent="step_start", energy_tol=0.05, rtol=1e-12)
+    whole = integrate(sys_, np.zeros(2), opts)
+    saved = {}
+
+    def stop(info):
+        if info["step"] == 12:
+            saved.update(info["restart"])
+            return False
+
+    integrate(sys_, np.zeros(2), opts, on_step=stop)
+    assert saved["step"] == 12 and len(whole.t) > 20
+    rest = integrate(sys_, np.zeros(2), opts, restart=saved)
+    assert rest.t[-1] == pytest.approx(whole.t[-1], abs=1e-12)
+    assert np.allclose(rest.u[-1], whole.u[-1], rtol=1e-13, atol=1e-15)
+    assert np.allclose(rest.v[-1], whole.v[-1], rtol=1e-12, atol=1e-14)

@@ -29,6 +29,7 @@ the summary and keeps what it has written.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import sys
@@ -227,6 +228,68 @@ def _ke_ratio(kin, strain) -> float:
     return float(np.max(k[ok] / s[ok])) if ok.any() else math.nan
 
 
+class _Checkpoint:
+    """``checkpoint.npz`` of a dynamic run: the integrator state, the curve so far and the
+    snapshot list, tagged with a hash of the design and options (a checkpoint of another
+    run is never resumed).  Written to a temporary file and renamed, so a kill at any
+    moment leaves the previous checkpoint intact."""
+
+    def __init__(self, out: Path, design, options):
+        self.path = Path(out) / "checkpoint.npz"
+        spec = json.dumps({"design": design.to_dict(), "options": repr(options)},
+                          sort_keys=True, default=str)
+        self.tag = hashlib.sha256(spec.encode()).hexdigest()
+        self.last = -math.inf
+        self.pending = None
+
+    def maybe_save(self, state, rec, rows, writer, every: float) -> None:
+        """Remember the state after an increment (its rows are the first len(rows)), write
+        it when ``every`` seconds have passed since the last write."""
+        now = time.perf_counter()
+        self.pending = ({k: np.array(v, copy=True) for k, v in state.items()}, rec, rows,
+                        len(rows), list(writer.snapshots), writer.next_snapshot)
+        if now - self.last >= every:
+            self.save()
+
+    def save(self) -> None:
+        if self.pending is None:
+            return
+        state, rec, rows, n, snaps, next_snapshot = self.pending
+        arrays = {f"state_{k}": np.asarray(v) for k, v in state.items()}
+        arrays.update({f"rec_{k}": np.asarray(v[:n]) for k, v in rec.items()})
+        arrays["rows"] = np.asarray(rows[:n], dtype=float)
+        arrays["snap_t"] = np.asarray([t for t, _ in snaps], dtype=float)
+        arrays["snap_f"] = np.asarray([f for _, f in snaps], dtype=str)
+        arrays["next_snapshot"] = np.asarray(next_snapshot)
+        arrays["tag"] = np.asarray(self.tag)
+        tmp = self.path.with_suffix(".tmp.npz")
+        np.savez(tmp, **arrays)
+        tmp.replace(self.path)
+        self.last = time.perf_counter()
+        self.pending = None
+
+    def load(self) -> dict | None:
+        if not self.path.exists():
+            return None
+        try:
+            z = np.load(self.path, allow_pickle=False)
+            if str(z["tag"]) != self.tag:
+                return None
+            state = {k[6:]: z[k] for k in z.files if k.startswith("state_")}
+            for k in ("lam", "t", "dt", "dissipated", "work", "scale"):
+                state[k] = float(state[k])
+            state["step"] = int(state["step"])
+            rec = {k[4:]: list(z[k]) for k in z.files if k.startswith("rec_")}
+            rows = [[int(r[0]), *map(float, r[1:7]), int(r[7]), *map(float, r[8:])]
+                    for r in z["rows"]]
+            snaps = list(zip(map(float, z["snap_t"]), map(str, z["snap_f"]), strict=True))
+            return {"restart": state, "rec": rec, "rows": rows, "snapshots": snaps,
+                    "next_snapshot": float(z["next_snapshot"])}
+        except (OSError, KeyError, ValueError) as exc:
+            raise ValueError(f"cannot resume from {self.path}: unreadable checkpoint "
+                             f"({exc}); remove it to start again") from None
+
+
 class _Writer:
     """Writes a run's files as it goes (CSV flushed per increment, VTU at intervals)."""
 
@@ -319,13 +382,20 @@ class _Timer:
 
 
 def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
-              progress=None) -> Deflation3D:
+              progress=None, resume: bool = False, checkpoint_every: float = 30.0
+              ) -> Deflation3D:
     """Deflate ``design`` (a GripperDesign) to dVbar = -options.to in 3D.
 
     Args:
         out: output folder (None: nothing written).
         progress: callable(str) for one line per increment; None prints to stderr when it
             is a TTY, False silences it.
+        resume: continue the dynamic run checkpointed in ``out`` (``checkpoint.npz``, same
+            design and options) instead of starting again; with no usable checkpoint the
+            run starts from the beginning (and says so through ``progress``).
+        checkpoint_every: dynamic runs with ``out`` write ``checkpoint.npz`` (integrator
+            state, curve so far, snapshot list) at most this often (s of wall time) and at
+            the end; an interrupted run loses at most that much work.
     """
     from shellgrip.jaxconfig import ensure_x64
 
@@ -345,6 +415,33 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
            "gap": []}
     E = design.shell.E
     p_scale = E * design.hbar ** 3
+    rows: list = []  # the CSV rows, kept for the checkpoint
+    if resume and out is None:
+        raise ValueError("resume needs the output folder (out) of the interrupted run")
+    if resume and options.method != "dynamic":
+        raise ValueError("resume is available for the dynamic method only (the arc-length "
+                         "path is restarted from the beginning)")
+    ckpt = _Checkpoint(out, design, options) if out is not None and \
+        options.method == "dynamic" else None
+    restart = None
+    if resume:
+        saved = ckpt.load()
+        if saved is None:
+            if progress:
+                progress(f"[deflate3d] no checkpoint for this design and options in {out}: "
+                         "starting from the beginning")
+        else:
+            restart = saved["restart"]
+            for key in rec:
+                rec[key] = list(saved["rec"][key])
+            for r in saved["rows"]:
+                rows.append(r)
+                writer.row(r)
+            writer.snapshots = list(saved["snapshots"])
+            writer.next_snapshot = saved["next_snapshot"]
+            if progress:
+                progress(f"[deflate3d] resuming at increment {restart['step']}, "
+                         f"t = {restart['t']:.4g} s")
 
     def log_state(k, t, u, lam, kin, it, dt, target):
         t1 = time.perf_counter()
@@ -363,9 +460,11 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         rec["eq"].append(x[model.equator])
         rec["gap"].append(float(film_shell_gap(x, model.mesh.triangles, model.part,
                                                design.h, design.t).min()))
-        writer.row([k, float(t), float(dv), float(P), float(P / p_scale), float(kin),
-                    float(se), it, float(dt), rec["gap"][-1],
-                    float(model.contact_state(u)["force_N"])])
+        row = [k, float(t), float(dv), float(P), float(P / p_scale), float(kin),
+               float(se), it, float(dt), rec["gap"][-1],
+               float(model.contact_state(u)["force_N"])]
+        rows.append(row)
+        writer.row(row)
         writer.maybe_snapshot(k, t, dv, u, P)
         if k % 10 == 0:
             writer.equator(eq_ref, rec["eq"], rec["dv"])
@@ -380,7 +479,11 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     u_end = None
     try:
         if options.method == "dynamic":
-            u_end = _run_dynamic(model, options, timer, log_state)
+            def save(state):
+                ckpt.maybe_save(state, rec, rows, writer, checkpoint_every)
+
+            u_end = _run_dynamic(model, options, timer, log_state, restart=restart,
+                                 checkpoint=save if ckpt is not None else None)
         else:
             u_end = _run_static(model, options, timer, log_state, p_scale, diagnostics)
     except _PathStopped as exc:
@@ -388,6 +491,9 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         u_end = exc.u
         if progress:
             progress(f"[deflate3d] stopped: {stopped}")
+    finally:  # also on Ctrl-C: the state of the last finished increment
+        if ckpt is not None:
+            ckpt.save()
     t_path = time.perf_counter() - t_path
     writer.equator(eq_ref, rec["eq"], rec["dv"])
     timings = dict(timer.t)
@@ -512,7 +618,10 @@ class _PathStopped(RuntimeError):
         self.u = u
 
 
-def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_state):
+def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_state,
+                 restart: dict | None = None, checkpoint=None):
+    """The dynamic path; ``restart``: an integrator state to continue from (resume);
+    ``checkpoint(state)``: called with the integrator state after every increment."""
     from shellgrip.solvers.dynamics import DynamicsError, DynamicsOptions, DynamicsSystem, integrate
 
     V0 = model.V0
@@ -540,16 +649,19 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
                            # floor of the reference energy near the start
                            energy_scale=d.shell.E * d.hbar ** 3 * V0 * 0.01)
     u0 = np.zeros(model.n_free)
-    log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)
-    last = {"u": u0}
+    if restart is None:
+        log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)
+    last = {"u": u0 if restart is None else np.asarray(restart["u"])}
 
     def on_step(info):
         last["u"] = info["u"]
         log_state(info["step"], info["t"], info["u"], info["lam"], info["kinetic"],
                   info["iterations"], info["dt"], target(info["t"]))
+        if checkpoint is not None:
+            checkpoint(info["restart"])
 
     try:
-        integrate(system, u0, dopt, on_step=on_step, keep_every=10**9)
+        integrate(system, u0, dopt, on_step=on_step, keep_every=10**9, restart=restart)
     except DynamicsError as exc:
         raise _PathStopped(str(exc), last["u"]) from None
     return last["u"]
@@ -879,7 +991,8 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
         csv_path=res.files.get("curve_csv"), timings_s={**res.timings, "total": res.elapsed_s})
 
 
-def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log) -> dict:
+def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log,
+            resume: bool = False) -> dict:
     """What ``shellgrip deflate --solver shell`` runs: :func:`deflate3d`, its summary dict
     (the JSON fields of issue 5).
 
@@ -906,7 +1019,8 @@ def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log
                              f"(a multiple of 4, e.g. 32), got {mesh!r}") from None
     opt = Deflate3DOptions(to=to, method=method, mesh=_mesh_option(mesh),
                            imperfection=amp, imperfection_file=path)
-    res = deflate3d(design, opt, out=out, progress=log if log is not None else False)
+    res = deflate3d(design, opt, out=out, progress=log if log is not None else False,
+                    resume=resume)
     return res.summary()
 
 

@@ -134,7 +134,7 @@ def lowest_positive_eigenvalues(A: np.ndarray, B: np.ndarray, k: int = 1, *,
 
 
 #: Arnoldi restarts of the direct (largest-real-part) iteration before the shift-invert one
-LR_RESTARTS = 1
+LR_RESTARTS = 5
 
 
 def _shift_invert_largest(A, B, k, v0):

@@ -30,7 +30,8 @@ def register(app: typer.Typer) -> None:
                                          "'none', or a mode file (.npz)."),
         step: float = typer.Option(0.01, help="first volume step in dVbar."),
         out: str = typer.Option(None, help="folder for pv_curve.csv, state.npz, deflate.json."),
-        resume: bool = typer.Option(False, help="continue an interrupted run in --out."),
+        resume: bool = typer.Option(False, help="continue an interrupted run in --out "
+                                    "(axisym; shell: the dynamic method's checkpoint)."),
         quiet: bool = typer.Option(False, help="no progress lines."),
         json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
     ):
@@ -52,7 +53,7 @@ def register(app: typer.Typer) -> None:
             log = None if quiet else (lambda s: echo(s, quiet=json_out))
             summary = run_cli(design, to=to, method=method or "dynamic",
                               imperfection=imperfection,
-                              mesh=mesh, out=out, log=log)
+                              mesh=mesh, out=out, log=log, resume=resume)
             if json_out:
                 emit_json(summary)
             else:

@@ -135,11 +135,14 @@ def _as_sparse(K):
 
 def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOptions(),
               v0=None, lam0: float = 0.0, on_step: Callable | None = None,
-              keep_every: int = 1) -> DynamicsResult:
+              keep_every: int = 1, restart: dict | None = None) -> DynamicsResult:
     """Integrate from rest (or ``v0``) to ``options.t_end``.
 
     ``on_step(step_info: dict)`` is called after each accepted step (for progress logs
-    and writing results as they go); returning ``False`` stops the run cleanly.
+    and writing results as they go); returning ``False`` stops the run cleanly.  Its
+    ``"restart"`` entry (a dict of arrays and numbers) is the integrator's whole state
+    after that step: passed back as ``restart`` (``u0`` is then ignored) the run continues
+    exactly as if it had not been interrupted (checkpoints of long runs).
     """
     o = options
     n = u0.size
@@ -159,25 +162,37 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
             g, dg, d2g = 0.0, None, None
         return f, _as_sparse(K), fe, g, dg, d2g
 
-    u = np.array(u0, dtype=float)
-    v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
-    lam = float(lam0)
-    t = 0.0
+    if restart is not None:
+        u = np.array(restart["u"], dtype=float)
+        n = u.size
+        v, a = np.array(restart["v"], dtype=float), np.array(restart["a"], dtype=float)
+        lam, t = float(restart["lam"]), float(restart["t"])
+    else:
+        u = np.array(u0, dtype=float)
+        v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
+        lam = float(lam0)
+        t = 0.0
     f_n, K_n, fe_n, _, dg_n, _ = forces(u, t, lam)
-    damping_n = o.rayleigh_beta * (K_n @ v)
-    # initial acceleration from equilibrium of the first state
-    rhs = fe_n - f_n - damping_n + (lam * dg_n if dg_n is not None else 0.0)
-    a = np.zeros(n)
-    a[free] = rhs[free] / np.where(m[free] > 0, m[free], 1.0)
+    # the damping force at t_n (with a frozen damping tangent it was formed with the
+    # previous step's K, so a restart takes it from the saved state)
+    damping_n = (np.array(restart["damping"], dtype=float) if restart is not None
+                 else o.rayleigh_beta * (K_n @ v))
+    if restart is None:
+        # initial acceleration from equilibrium of the first state
+        rhs = fe_n - f_n - damping_n + (lam * dg_n if dg_n is not None else 0.0)
+        a = np.zeros(n)
+        a[free] = rhs[free] / np.where(m[free] > 0, m[free], 1.0)
     res = DynamicsResult()
     scale = max(np.linalg.norm(f_n[free]), np.linalg.norm(np.atleast_1d(fe_n)), 1e-30)
+    if restart is not None:
+        scale = float(restart["scale"])
 
     def potential(uu):
         return float(system.energy(uu)) if system.energy is not None else math.nan
 
     energy_check = o.energy_tol is not None and system.energy is not None
     U_n = potential(u) if (energy_check or system.energy is not None) else math.nan
-    work = 0.0
+    work = float(restart["work"]) if restart is not None else 0.0
 
     def record(it_count, dissip):
         res.t.append(t)
@@ -190,11 +205,13 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         res.dissipated.append(dissip)
         res.work.append(work)
 
-    record(0, 0.0)
-    dt = o.dt_initial
+    if restart is None:
+        record(0, 0.0)
+        dt, dissipated, step = o.dt_initial, 0.0, 0
+    else:
+        dt, dissipated = float(restart["dt"]), float(restart["dissipated"])
+        step = int(restart["step"])
     t0 = time.perf_counter()
-    dissipated = 0.0
-    step = 0
     while t < o.t_end - 1e-12 * o.t_end:
         dt = min(dt, o.t_end - t)
         t1 = t + dt
@@ -300,13 +317,17 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         step += 1
         if step % keep_every == 0 or t >= o.t_end - 1e-12:
             record(it, dissipated)
+        dt_step = dt
+        if it <= o.easy_iterations:
+            dt = min(o.dt_max, dt * o.grow)
         if on_step is not None:
-            info = {"step": step, "t": t, "dt": dt, "iterations": it, "lam": lam,
-                    "u": u, "v": v, "kinetic": 0.5 * float(v @ (m * v))}
+            info = {"step": step, "t": t, "dt": dt_step, "iterations": it, "lam": lam,
+                    "u": u, "v": v, "kinetic": 0.5 * float(v @ (m * v)),
+                    "restart": {"u": u, "v": v, "a": a, "lam": lam, "t": t, "dt": dt,
+                                "step": step, "dissipated": dissipated, "work": work,
+                                "scale": scale, "damping": damping_n}}
             if on_step(info) is False:
                 res.stopped = "stopped by callback"
                 break
-        if it <= o.easy_iterations:
-            dt = min(o.dt_max, dt * o.grow)
     res.elapsed_s = time.perf_counter() - t0
     return res
