@@ -75,3 +75,17 @@ def test_shift_invert_matches_dense_qz_where_the_direct_iteration_is_slow(load):
         for lam in (np.sort(1.0 / mu.real), auto):
             assert len(lam) == len(ref) and abs(lam[0] / ref[0] - 1) < tol, n
             assert np.allclose(lam, ref, rtol=1e-6), n
+
+
+def test_volume_control_falls_back_to_arc_length_where_it_stalls():
+    # a thin shell under a thick film (hbar 0.005, tbar 0.1): volume control does not
+    # converge even for the first 2e-5 of the stroke (nearly singular tangent at rest);
+    # arc length in (q, P) goes on from the last converged point
+    design = GripperDesign.from_normalized(hbar=0.005, tbar=0.1)
+    no_fallback = gripper_deflation(design, DeflationOptions(
+        to=0.01, check_bifurcation=False, arclength_fallback=False))
+    assert not no_fallback["completed"] and no_fallback["message"].startswith("no convergence")
+    r = gripper_deflation(design, DeflationOptions(to=0.01, check_bifurcation=False))
+    assert r["completed"] and r["method"] == "volume+arclength"
+    assert r["dVbar"][-1] == pytest.approx(-0.01, abs=1e-10)
+    assert np.all(np.diff(r["dVbar"]) < 0) and np.all(r["P_Pa"][1:] > 0)

@@ -53,6 +53,8 @@ class DeflationResult:
             bifurcation at the largest wave number checked).
         newton: ``{"atol", "residual_noise"}`` of the axisymmetric path (its tolerance on the
             scaled residual and the measured round-off level).
+        method: path following used (``"volume"``, ``"arclength"``, or
+            ``"volume+arclength"`` when volume control stalled and arc length went on).
     """
 
     solver: str
@@ -76,6 +78,7 @@ class DeflationResult:
     harmonics: tuple = ()
     warnings: tuple = ()
     newton: dict = field(default_factory=dict)
+    method: str = "volume"
 
     def to_dict(self, curve: bool = True) -> dict:
         d = asdict(self)
@@ -143,7 +146,7 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
         mesh=r["mesh"], csv_path=str(Path(out) / "pv_curve.csv") if out is not None else None,
         timings_s={**r["timings_s"], "total": time.perf_counter() - t0},
         bifurcations=tuple(r["bifurcations"]), harmonics=tuple(r["harmonics"]),
-        warnings=tuple(r["warnings"]), newton=r["newton"],
+        warnings=tuple(r["warnings"]), newton=r["newton"], method=r["method"],
     )
     if out is not None:
         (Path(out) / "deflate.json").write_text(json.dumps(res.to_dict(curve=False), indent=2))

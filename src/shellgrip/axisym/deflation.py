@@ -112,6 +112,9 @@ class DeflationOptions:
         method: ``"volume"`` (volume control: Newton at prescribed strokes) or
             ``"arclength"`` (pseudo-arc-length in (q, P): traces pressure limit points and
             volume snap-backs; steps ``10 step`` .. ``10 step_max`` in its metric).
+        arclength_fallback: when volume control stops converging, continue from its last
+            converged point by arc length (the result's ``method`` says
+            ``"volume+arclength"``).
         max_steps: most arc-length steps.
     """
 
@@ -129,6 +132,7 @@ class DeflationOptions:
     contact_factor: float = 10.0
     contact_in_checks: bool = False
     method: str = "volume"
+    arclength_fallback: bool = True
     max_steps: int = 2000
 
     def __post_init__(self):
@@ -296,7 +300,8 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
         first loss of stability of every harmonic, in the order met, located to the volume
         step), ``first_limit_point`` ({dVbar, P_Pa, P_norm} or None), ``contact_start``
         ({dVbar, P_Pa, dVbar_bracket} or None: the first point with a non-positive gap);
-        ``harmonics`` (the wave numbers checked), ``warnings`` (list of str),
+        ``harmonics`` (the wave numbers checked), ``warnings`` (list of str), ``method``
+        (``"volume"``, ``"arclength"`` or ``"volume+arclength"``: the fallback was used),
         ``completed``, ``message``, ``mesh``, ``newton`` ({atol, residual_noise}: the
         tolerance used on the scaled residual and the round-off level it was raised
         above), ``V0_m3``,
@@ -388,13 +393,25 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
             return True
         return False
 
+    method_used = opt.method
     try:
         if not rows:
             record(y, 0.0, 0, [])
         if opt.method == "arclength":
             completed, message = _trace_arclength(path, opt, y, target, accept, message)
         else:
-            completed, message = _trace_volume(path, opt, y, target, accept, message)
+            completed, message, y_last, t_last = _trace_volume(path, opt, y, target, accept,
+                                                               message)
+            if (not completed and opt.arclength_fallback
+                    and message.startswith("no convergence")):
+                # volume control stalls where the path turns or the tangent is nearly
+                # singular (thin shells under thick films from the first step); arc length
+                # in (q, P) continues from the last converged point
+                if log is not None:
+                    log(f"volume control: {message.split(' (')[0]}; continuing by arc length")
+                method_used = "volume+arclength"
+                completed, message = _trace_arclength(path, opt, y_last, t_last, accept,
+                                                      "reached the end of the stroke")
     finally:
         if fh is not None:
             fh.close()
@@ -419,6 +436,7 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
     return {
         "dVbar": dVbar, "P_Pa": P, "P_norm": P / path.Pscale,
         "harmonics": harmonics if opt.check_bifurcation else [], "warnings": warnings,
+        "method": method_used,
         "equator_dr_m": np.array([r["equator_dr_m"] for r in rows]),
         "film_centre_dz_m": np.array([r["film_centre_dz_m"] for r in rows]),
         "contact_gap_m": gaps,
@@ -443,7 +461,7 @@ def _gripper_deflation(design, options: DeflationOptions | None = None, *, out=N
 
 def _trace_volume(path, opt, y, target, accept, message):
     """Volume control: Newton at prescribed strokes, secant predictor, adaptive steps with
-    cut-back.  Returns (completed, message)."""
+    cut-back.  Returns (completed, message, last converged y, its stroke)."""
     prev_y, prev_target = y.copy(), target
     dv = opt.step
     while target < opt.to - 1e-12:
@@ -462,16 +480,17 @@ def _trace_volume(path, opt, y, target, accept, message):
             if dv < opt.step_min:
                 return False, (f"no convergence at dVbar = {-new_target:.5f} "
                                f"(residuals {' '.join(f'{r:.2e}' for r in res.residual_norms)});"
-                               " smaller DeflationOptions.step_min or a finer mesh may help")
+                               " smaller DeflationOptions.step_min or a finer mesh may help"
+                               ), y, target
             continue
         stop = accept(y, target, res.x, new_target, res.iterations)
         prev_y, prev_target = y, target
         y, target = res.x, new_target
         if stop:
-            return False, "stopped at the first bifurcation"
+            return False, "stopped at the first bifurcation", y, target
         dv = min(opt.step_max, dv * (1.5 if res.iterations <= 3 else
                                      (0.6 if res.iterations >= 7 else 1.0)))
-    return True, message
+    return True, message, y, target
 
 
 def pressure_arclength(evaluate, q0, P0: float, *, P_scale: float, F_scale: float,
