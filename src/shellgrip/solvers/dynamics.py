@@ -141,8 +141,8 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     ``on_step(step_info: dict)`` is called after each accepted step (for progress logs
     and writing results as they go); returning ``False`` stops the run cleanly.  Its
     ``"restart"`` entry (a dict of arrays and numbers) is the integrator's whole state
-    after that step: passed back as ``restart`` (``u0`` is then ignored) the run continues
-    exactly as if it had not been interrupted (checkpoints of long runs).
+    after that step: passed back as ``restart`` (``u0`` then only gives the size) the run
+    continues exactly as if it had not been interrupted (checkpoints of long runs).
     """
     o = options
     n = u0.size
@@ -191,7 +191,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         return float(system.energy(uu)) if system.energy is not None else math.nan
 
     energy_check = o.energy_tol is not None and system.energy is not None
-    U_n = potential(u) if (energy_check or system.energy is not None) else math.nan
+    U_n = potential(u)
     work = float(restart["work"]) if restart is not None else 0.0
 
     def record(it_count, dissip):
@@ -291,7 +291,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         fw_n = fe_n + (lam * dg_n if dg_n is not None else 0.0)
         fw_1 = fe1 + (lam1 * dg1 if dg1 is not None else 0.0)
         w_step = float(0.5 * np.dot(np.broadcast_to(fw_n + fw_1, du_step.shape), du_step))
-        U_1 = potential(u1) if system.energy is not None else math.nan
+        U_1 = potential(u1)
         if energy_check:
             E_n = 0.5 * float(v @ (m * v)) + U_n
             E_1 = 0.5 * float(v1 @ (m * v1)) + U_1
