@@ -109,3 +109,12 @@ def test_bad_flags_give_clean_errors(tmp_path):
                               "--shell-mesh", "10", "--store", str(tmp_path / "x.sqlite")])
     assert res.exit_code == 2 and "multiple of 4" in res.output
     assert not (tmp_path / "x.sqlite").exists()  # refused before any case ran
+
+
+def test_help_keeps_bracketed_defaults():
+    # Rich markup would read "[default 16x20]" and "shellgrip[cluster]" as style tags
+    # and drop them from the help (it did, until the app set rich_markup_mode=None)
+    out = runner.invoke(app, ["sweep", "run", "--help"], terminal_width=200)
+    assert out.exit_code == 0
+    assert "[default 16x20]" in out.output
+    assert "shellgrip[cluster]" in out.output

@@ -17,6 +17,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # help texts say "[default 16x20]" and "shellgrip[cluster]": no Rich markup, or
+    # those brackets are eaten as style tags (the sub-apps inherit this)
+    rich_markup_mode=None,
 )
 
 #: command modules of shellgrip.cli, registered in this order
