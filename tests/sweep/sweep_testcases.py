@@ -5,7 +5,8 @@ pressure (shellgrip.theory, SPEC section 2): linear up to P_c with a stiffness s
 film thickness, then a softer branch; a thin shell with a thick film gets a pressure drop
 instead.  The regime metrics then come from shellgrip.analysis.regimes.  Options (in
 settings.options): ``log`` (file to which each computation appends its key), ``sleep`` (s),
-``fail_tbar`` (raise for that tbar), ``crash_tbar`` (kill the worker process for that tbar).
+``fail_tbar`` (raise for that tbar), ``stop_tbar`` (a deterministic solver stop,
+CaseStopped, for that tbar), ``crash_tbar`` (kill the worker process for that tbar).
 """
 
 import math
@@ -16,6 +17,7 @@ import numpy as np
 
 from shellgrip import theory
 from shellgrip.analysis.regimes import classify, detect_onset, drop_metric
+from shellgrip.sweep.cases import CaseStopped
 
 
 def ring_case(design, settings):
@@ -28,6 +30,9 @@ def ring_case(design, settings):
         time.sleep(opts["sleep"])
     if opts.get("fail_tbar") is not None and math.isclose(design.tbar, opts["fail_tbar"]):
         raise RuntimeError(f"deliberate failure for tbar={design.tbar}")
+    if opts.get("stop_tbar") is not None and math.isclose(design.tbar, opts["stop_tbar"]):
+        raise CaseStopped(f"stopped at dVbar = -0.5 for tbar={design.tbar}",
+                          {"partial": {"dVbar_end": -0.5}})
     if opts.get("crash_tbar") is not None and math.isclose(design.tbar, opts["crash_tbar"]):
         os._exit(3)
     E, nu = design.shell.E, design.shell.nu

@@ -5,6 +5,7 @@ these tests exercise the infrastructure; tests/sweep/test_sweep_axisym.py runs t
 axisymmetric solver end to end.
 """
 
+import json
 import os
 import signal
 import sqlite3
@@ -52,6 +53,23 @@ def test_local_sweep_with_failures_and_rerun(tmp_path):
     rep2 = run_sweep(defn, tmp_path / "s.sqlite", workers=2)
     assert rep2.skipped == 5 and rep2.computed == 0
     assert len(log.read_text().splitlines()) == n_calls
+
+
+def test_deterministic_stop_is_not_retried(tmp_path):
+    # CaseStopped (a solver stop that a rerun meets again) is recorded at once, with what
+    # the run computed so far; an ordinary exception still gets its retry
+    log = tmp_path / "calls.log"
+    s = SweepSettings(solver=SOLVER, options={"log": str(log), "stop_tbar": 0.03,
+                                              "fail_tbar": 0.05})
+    rep = run_sweep(list_sweep([(0.05, 0.01), (0.05, 0.03), (0.05, 0.05)], s),
+                    tmp_path / "s.sqlite", workers=1)
+    assert (rep.computed, rep.failed, rep.retried) == (1, 2, 1)
+    rows = {r["tbar"]: r for r in _table(tmp_path / "s.sqlite").values()}
+    assert rows[0.03]["attempts"] == 1 and rows[0.05]["attempts"] == 2
+    assert "CaseStopped: stopped at dVbar = -0.5" in rows[0.03]["error"]
+    assert json.loads(rows[0.03]["details"]) == {"partial": {"dVbar_end": -0.5}}
+    calls = [line.split()[1] for line in log.read_text().splitlines()]
+    assert sorted(calls) == ["0.01", "0.03", "0.05", "0.05"]
 
 
 def test_worker_crash_is_retried_then_recorded(tmp_path):

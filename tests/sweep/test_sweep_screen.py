@@ -66,3 +66,60 @@ def test_no_bifurcation_is_film_deformation():
     r = screen_regime(V, p, end_margin=0.9)
     assert r.regime is Regime.FILM and r.M_DC == pytest.approx(0.12)
     assert r.certainty == pytest.approx(0.2)
+
+
+def _stored(tmp_path, rows):
+    """A store holding hand-made screen ('axisym') and 3D ('shell') results:
+    rows = [(hbar, tbar, solver, status, regime, uncertain)]."""
+    from shellgrip.sweep import SweepStore
+    from shellgrip.sweep.definition import Case, SweepSettings, design_spec
+
+    st = SweepStore(tmp_path / "s.sqlite")
+    for h, t, solver, status, regime, unc in rows:
+        c = Case(design_spec(h, t), SweepSettings(solver=solver))
+        st.add_cases([c])
+        res = {"key": c.key, "status": status, "error": None if status == "done" else "x",
+               "metrics": {"regime": regime, "certainty": 0.1 if unc else 1.0,
+                           "uncertain": int(bool(unc))} if status == "done" else {}}
+        st.record_result(c.key, res, attempts=1)
+    return st
+
+
+def test_screen_agreement_counts_and_groups(tmp_path):
+    from shellgrip.sweep.screen import screen_agreement
+
+    st = _stored(tmp_path, [
+        (0.02, 0.05, "axisym", "done", 1, False), (0.02, 0.05, "shell", "done", 1, None),
+        (0.05, 0.05, "axisym", "done", 2, True), (0.05, 0.05, "shell", "done", 1, None),
+        (0.08, 0.01, "axisym", "done", 3, False), (0.08, 0.01, "shell", "failed", None, None),
+        (0.09, 0.02, "axisym", "done", 3, False),  # screened only: not compared
+    ])
+    a = screen_agreement(st, keys_random=[(0.02, 0.05), (0.08, 0.01)])
+    st.close()
+    assert (a["compared"], a["agree"], a["undetermined"]) == (2, 1, 1)
+    assert a["fraction"] == 0.5
+    assert a["confusion"] == {"destructive": {"destructive": 1},
+                              "constructive": {"destructive": 1}}
+    assert [(d["hbar"], d["screen"], d["shell"]) for d in a["disagreements"]] == \
+        [(0.05, "constructive", "destructive")]
+    g = a["groups"]
+    assert (g["uncertain"]["compared"], g["uncertain"]["agree"]) == (1, 0)
+    assert (g["certain"]["compared"], g["certain"]["agree"], g["certain"]["undetermined"]) \
+        == (1, 1, 1)
+    assert (g["random"]["compared"], g["random"]["agree"], g["random"]["drawn"]) == (1, 1, 2)
+
+
+def test_screen_check_cases_draw_is_seeded_and_includes_uncertain(tmp_path):
+    from shellgrip.sweep.definition import SweepSettings, grid_sweep
+    from shellgrip.sweep.screen import screen_check_cases
+
+    defn = grid_sweep((0.01, 0.1), (0.01, 0.1), (4, 5), "lin", SweepSettings())
+    rows = [{"key": c.key, "uncertain": int(i % 7 == 0)} for i, c in enumerate(defn.cases)]
+    unc, drawn = screen_check_cases(defn, rows, 6, seed=3)
+    assert [c.key for c in unc] == [r["key"] for r in rows if r["uncertain"]]
+    assert len(drawn) == 6 and len({c.key for c in drawn}) == 6
+    again = screen_check_cases(defn, list(reversed(rows)), 6, seed=3)[1]
+    assert [c.key for c in again] == [c.key for c in drawn]  # order of rows irrelevant
+    assert [c.key for c in screen_check_cases(defn, rows, 6, seed=4)[1]] != \
+        [c.key for c in drawn]
+    assert len(screen_check_cases(defn, rows, 99)[1]) == 20  # at most every design

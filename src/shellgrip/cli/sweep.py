@@ -3,7 +3,8 @@
 Run JSON fields: store, total, skipped, computed, failed, unavailable, retried,
 interrupted, wall_s, executor, workers, counts {status, regime}, timings {solver: {n,
 total_s, mean_s, median_s, p90_s, min_s, max_s}}, screen (with --screen: uncertain,
-sent_to_3d, shell_available, message) and map (with --map).
+random, sent_to_3d, shell_computed, shell_failed, shell_available, agreement (see
+shellgrip.sweep.screen.screen_agreement), message) and map (with --map).
 """
 
 from __future__ import annotations
@@ -120,6 +121,10 @@ def run_cmd(
     shell_mesh: int = typer.Option(None, help="with --screen: 3D equator nodes (a multiple of "
                                               "4) for the uncertain designs [default: the 3D "
                                               "default mesh]."),
+    check_random: int = typer.Option(0, help="with --screen: also run this many randomly "
+                                             "drawn screened designs in 3D, to measure the "
+                                             "screen's accuracy."),
+    seed: int = typer.Option(0, help="random seed of --check-random."),
     to: float = typer.Option(None, help="deflation stroke |dVbar| [default 0.84]."),
     dv_step: float = typer.Option(None, help="dVbar step for M_DC [default 0.01]."),
     dc_threshold: float = typer.Option(None, help="M_DC threshold [default 0.15]."),
@@ -149,6 +154,11 @@ def run_cmd(
     if shell_mesh is not None and (shell_mesh < 8 or shell_mesh % 4):
         raise typer.BadParameter(f"expected a multiple of 4 >= 8, got {shell_mesh}",
                                  param_hint="--shell-mesh")
+    if check_random < 0:
+        raise typer.BadParameter(f"expected an integer >= 0, got {check_random}",
+                                 param_hint="--check-random")
+    if check_random and not screen:
+        raise typer.BadParameter("only with --screen", param_hint="--check-random")
     if resume:
         if not store.exists():
             raise ValueError(f"--resume: store {store} does not exist")
@@ -168,7 +178,8 @@ def run_cmd(
     out = dataclasses.asdict(rep)
     if screen and not rep.interrupted:
         out["screen"] = run_screen_stage(defn, store, workers=workers, scheduler=scheduler,
-                                         progress=progress, log=log, shell_mesh=shell_mesh)
+                                         progress=progress, log=log, shell_mesh=shell_mesh,
+                                         check_random=check_random, seed=seed)
         with SweepStore(store, readonly=True) as st:
             out["counts"], out["timings"] = st.counts(), st.timings()
     if map_png:
@@ -188,35 +199,54 @@ def run_cmd(
 
 
 def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None, log=None,
-                     shell_mesh: int | None = None):
+                     shell_mesh: int | None = None, check_random: int = 0, seed: int = 0):
     """3D runs for the designs the axisymmetric screen of ``defn`` marked uncertain
-    (``shell_mesh``: their equator nodes; None: the 3D default mesh)."""
+    (``shell_mesh``: their equator nodes; None: the 3D default mesh), then for
+    ``check_random`` designs drawn at random (``seed``) from all screened designs, to
+    measure the screen's accuracy (the draw is recorded in the store's ``screen_check``
+    meta entry; designs already run in 3D are not run again)."""
     if shell_mesh is not None and (shell_mesh < 8 or shell_mesh % 4):
         raise ValueError(f"shell_mesh must be a multiple of 4 and >= 8, got {shell_mesh}")
+    if check_random < 0:
+        raise ValueError(f"check_random must be >= 0, got {check_random}")
     from shellgrip.sweep.cases import shell_available
     from shellgrip.sweep.definition import Case, SweepDefinition
     from shellgrip.sweep.executors import run_sweep
+    from shellgrip.sweep.screen import CHECK_META, screen_agreement, screen_check_cases
     from shellgrip.sweep.store import SweepStore
 
-    keys = {c.key: c for c in defn.cases if c.settings.solver == "axisym"}
     with SweepStore(store, readonly=True) as st:
-        unc = [keys[r["key"]] for r in st.rows(status="done", solver="axisym")
-               if r["key"] in keys and r["uncertain"]]
+        screened = st.rows(status="done", solver="axisym")
+    unc, drawn = screen_check_cases(defn, screened, check_random, seed)
+    if check_random:
+        with SweepStore(store) as st:
+            st.set_meta(CHECK_META, {"seed": seed, "requested": check_random,
+                                     "designs": [[c.hbar, c.tbar] for c in drawn]})
     ok, reason = shell_available()
-    info = {"uncertain": len(unc), "shell_available": ok, "sent_to_3d": 0}
-    if not unc:
+    info = {"uncertain": len(unc), "random": len(drawn), "shell_available": ok,
+            "sent_to_3d": 0}
+    chosen = list({c.key: c for c in unc + drawn}.values())  # uncertain first, no twice
+    if not chosen:
         info["message"] = "screen: no uncertain designs, nothing to run in 3D"
         return info
     cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=shell_mesh,
                                                     options={}))
-                  for c in unc)
+                  for c in chosen)
     rep = run_sweep(SweepDefinition(cases, "list"), store, workers=workers,
                     scheduler=scheduler, progress=progress, log=log, record_definition=False)
     info["sent_to_3d"] = len(cases)
     info["shell_computed"] = rep.computed
+    info["shell_failed"] = rep.failed
     info["shell_unavailable"] = rep.unavailable
+    with SweepStore(store, readonly=True) as st:
+        info["agreement"] = screen_agreement(st)
+    agr = info["agreement"]
     info["message"] = (
-        f"screen: {len(unc)} uncertain design(s) sent to 3D, {rep.computed} computed"
+        f"screen: {len(unc)} uncertain design(s)"
+        + (f" and {len(drawn)} random one(s)" if drawn else "")
+        + f" sent to 3D, {rep.computed} computed, {rep.failed} stopped or failed; "
+        f"screen agrees with 3D on {agr['agree']} of {agr['compared']} "
+        f"({agr['undetermined']} undetermined in 3D)"
         if ok else
         f"screen: {len(unc)} uncertain design(s) need 3D, but 3D deflation is not available: "
         f"{reason}; they are recorded as 'unavailable' and a later run computes them")
@@ -232,19 +262,27 @@ def status_cmd(
     """Counts per status and regime, and per-case timings, of a store.
 
     JSON fields: store, counts {status, regime}, timings, owner (the live sweep, if any),
-    failed [{hbar, tbar, solver, error}].
+    failed [{hbar, tbar, solver, error}], screen_agreement (the screen against 3D where
+    designs have both, see shellgrip.sweep.screen.screen_agreement; null otherwise).
     """
+    from shellgrip.sweep.screen import screen_agreement
     from shellgrip.sweep.store import SweepStore
 
     with SweepStore(store, readonly=True) as st:
+        agr = screen_agreement(st)
         out = {"store": str(store), "counts": st.counts(), "timings": st.timings(),
                "owner": st.get_meta("owner"),
                "failed": [{"hbar": r["hbar"], "tbar": r["tbar"], "solver": r["solver"],
-                           "error": r["error"]} for r in st.rows(status="failed")]}
+                           "error": r["error"]} for r in st.rows(status="failed")],
+               "screen_agreement": agr if agr["compared"] or agr["undetermined"] else None}
     if json_out:
         emit_json(out)
         return
     _summary_table(out, to_stderr=False)
+    if agr := out["screen_agreement"]:
+        echo(f"screen vs 3D: agrees on {agr['agree']} of {agr['compared']} designs "
+             f"({agr['undetermined']} undetermined in 3D)" + "".join(
+                 f"; {g}: {v['agree']}/{v['compared']}" for g, v in agr["groups"].items()))
     for f in out["failed"][:20]:
         echo(f"failed: hbar={f['hbar']}, tbar={f['tbar']} ({f['solver']}): {f['error']}")
 

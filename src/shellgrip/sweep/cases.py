@@ -40,6 +40,17 @@ class SolverUnavailable(RuntimeError):
     """The solver a case names does not exist in this installation."""
 
 
+class CaseStopped(RuntimeError):
+    """The solver stopped before it could classify the design, for a reason that a rerun
+    would meet again (a deterministic solver stop, not a crash): the case is recorded as
+    failed at once, without the executor's retry, with ``details`` (what the run computed
+    up to the stop) kept in its row."""
+
+    def __init__(self, message: str, details: dict | None = None):
+        super().__init__(message)
+        self.details = details or {}
+
+
 def run_case(payload: dict) -> dict:
     """Run one case from :meth:`shellgrip.sweep.definition.Case.payload` data.
 
@@ -58,6 +69,9 @@ def run_case(payload: dict) -> dict:
                    details=res.get("details", {}), error=None)
     except SolverUnavailable as exc:
         out.update(status="unavailable", error=str(exc))
+    except CaseStopped as exc:  # deterministic: a retry would stop at the same place
+        out.update(status="failed", error=f"{type(exc).__name__}: {exc}",
+                   details=exc.details, retry=False)
     except Exception as exc:  # recorded with its message; the sweep goes on
         out.update(status="failed", error=f"{type(exc).__name__}: {exc}",
                    details={"traceback": traceback.format_exc(limit=8)})
@@ -129,8 +143,10 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
         dv_step=settings.dv_step, dc_threshold=settings.dc_threshold,
         cf_threshold=settings.cf_threshold, uncertain_margin=settings.uncertain_margin)
     if not res.completed and bif is None and scr.regime != 1:
-        raise RuntimeError(f"axisymmetric deflation stopped at dVbar = {v[-1]:.4f} before the "
-                           f"screen could decide: {res.message}")
+        raise CaseStopped(f"axisymmetric deflation stopped at dVbar = {v[-1]:.4f} before the "
+                          f"screen could decide: {res.message}",
+                          {"message": res.message, "dVbar_end": float(v[-1]),
+                           "mesh": res.mesh})
     details = {
         "screen": True, "reason": scr.reason, "certainty_terms": scr.terms,
         "first_bifurcation": bif, "first_limit_point": lim,
@@ -190,8 +206,9 @@ def shell_case(design, settings: SweepSettings) -> dict:
     summary.pop("files", None)
     summary.pop("curve_csv", None)
     if res.stopped is not None or res.regime not in (1, 2, 3):
-        raise RuntimeError(f"3D deflation stopped at dVbar = {summary['dVbar_end']:.4f} "
-                           f"before the end of the stroke: {res.stopped or res.regime_name}")
+        raise CaseStopped(f"3D deflation stopped at dVbar = {summary['dVbar_end']:.4f} "
+                          f"before the end of the stroke: {res.stopped or res.regime_name}",
+                          {"partial": summary})
     margin = classification_margin(res.M_DC, res.M_CF, settings.dc_threshold,
                                    settings.cf_threshold)
     return {

@@ -6,7 +6,9 @@ cases really in flight).  The sweep process is the store's only writer: every re
 committed as it arrives.
 
 * Failures: a case whose function raises (or whose worker dies) is retried once; the
-  second failure is recorded as ``failed`` with its message, and the sweep goes on.
+  second failure is recorded as ``failed`` with its message, and the sweep goes on.  A
+  deterministic solver stop (:class:`shellgrip.sweep.cases.CaseStopped`, result
+  ``retry: False``) is recorded at once: a rerun would stop at the same place.
 * Ctrl-C (SIGINT) or SIGTERM: the queued cases are cancelled, the in-flight ones are
   stopped (local worker processes are terminated; Dask futures are cancelled), their rows
   go back to ``pending``, and the report says ``interrupted``.  Finished results stay.
@@ -361,7 +363,8 @@ def _drive(backend, store: SweepStore, todo, progress, log):
                         continue
                     result = {"key": payload["key"], "status": "failed",
                               "error": f"worker lost: {type(exc).__name__}: {exc}"}
-                if result["status"] == "failed" and attempt < MAX_ATTEMPTS:
+                if (result["status"] == "failed" and attempt < MAX_ATTEMPTS
+                        and result.get("retry", True)):
                     tally["retried"] += 1
                     if log:
                         log(f"[sweep] case {payload['key'][:12]} (hbar={payload['design']['hbar']}"

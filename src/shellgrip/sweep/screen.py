@@ -172,3 +172,97 @@ def screen_regime(
     return ScreenResult(regime, certainty, certainty < uncertain_margin, float(m_dc), *onset,
                         reason, terms)
 
+
+
+#: store meta entry recording the random designs a screened sweep checked in 3D
+CHECK_META = "screen_check"
+
+
+def screen_check_cases(definition, screened_rows, check_random: int = 0, seed: int = 0):
+    """The screened designs of ``definition`` to run in 3D: (uncertain, drawn).
+
+    ``uncertain``: the cases whose screen row (in ``screened_rows``, finished ``axisym``
+    rows of the store) is marked uncertain; ``drawn``: ``check_random`` cases drawn at
+    random (``random.Random(seed)``, from the screened cases sorted by key, so the draw
+    is reproducible) for measuring the screen's accuracy; the two may overlap.
+    """
+    import random
+
+    keys = {c.key: c for c in definition.cases if c.settings.solver == "axisym"}
+    rows = [r for r in screened_rows if r["key"] in keys]
+    unc = [keys[r["key"]] for r in rows if r["uncertain"]]
+    pool = sorted(r["key"] for r in rows)
+    drawn = [keys[k] for k in random.Random(seed).sample(pool, min(check_random, len(pool)))]
+    return unc, drawn
+
+
+def _design_key(row) -> tuple[float, float]:
+    return (round(row["hbar"], 12), round(row["tbar"], 12))
+
+
+def screen_agreement(store, keys_random=None) -> dict:
+    """How often the axisymmetric screen agrees with 3D, from the rows of a store.
+
+    A design counts when it has a finished screen row (solver ``axisym``) and a 3D row
+    (solver ``shell``).  A 3D run that stopped before the end of the stroke (status
+    ``failed``) has no regime: it is counted as ``undetermined``, never as agreement or
+    disagreement.
+
+    Args:
+        store: an open :class:`shellgrip.sweep.store.SweepStore`.
+        keys_random: design coordinates (hbar, tbar) of the random check subset, or None
+            to read them from the store's ``screen_check`` meta entry.
+
+    Returns:
+        {"compared", "agree", "fraction", "undetermined", "confusion"
+        {screen regime name: {3D regime name: count}}, "disagreements" [{hbar, tbar,
+        screen, shell, certainty}], "groups" {"uncertain" | "certain" | "random":
+        {compared, agree, fraction, undetermined}}} -- ``fraction`` is None with nothing
+        compared; "random" only when a random subset is known.
+    """
+    screen, shell = {}, {}
+    for r in store.rows(solver="axisym"):
+        if r["status"] == "done" and r["regime"] is not None and r["hbar"] is not None:
+            screen[_design_key(r)] = r
+    for r in store.rows(solver="shell"):
+        if r["status"] in ("done", "failed") and r["hbar"] is not None:
+            shell[_design_key(r)] = r
+    if keys_random is None:
+        meta = store.get_meta(CHECK_META) or {}
+        keys_random = meta.get("designs")
+    rand = ({(round(h, 12), round(t, 12)) for h, t in keys_random}
+            if keys_random is not None else None)
+
+    def tally(keys):
+        comp = agree = und = 0
+        for k in keys:
+            s3 = shell[k]
+            if s3["status"] != "done" or s3["regime"] is None:
+                und += 1
+                continue
+            comp += 1
+            agree += int(int(s3["regime"]) == int(screen[k]["regime"]))
+        return {"compared": comp, "agree": agree, "fraction": agree / comp if comp else None,
+                "undetermined": und}
+
+    both = sorted(set(screen) & set(shell))
+    out = tally(both)
+    confusion: dict = {}
+    disagreements = []
+    for k in both:
+        s3 = shell[k]
+        if s3["status"] != "done" or s3["regime"] is None:
+            continue
+        a, b = REGIME_NAMES[int(screen[k]["regime"])], REGIME_NAMES[int(s3["regime"])]
+        confusion.setdefault(a, {}).setdefault(b, 0)
+        confusion[a][b] += 1
+        if a != b:
+            disagreements.append({"hbar": k[0], "tbar": k[1], "screen": a, "shell": b,
+                                  "certainty": screen[k]["certainty"]})
+    groups = {"uncertain": tally([k for k in both if screen[k]["uncertain"]]),
+              "certain": tally([k for k in both if not screen[k]["uncertain"]])}
+    if rand is not None:
+        groups["random"] = tally([k for k in both if k in rand])
+        groups["random"]["drawn"] = len(rand)
+    out.update(confusion=confusion, disagreements=disagreements, groups=groups)
+    return out
