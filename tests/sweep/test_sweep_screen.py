@@ -123,3 +123,47 @@ def test_screen_check_cases_draw_is_seeded_and_includes_uncertain(tmp_path):
     assert [c.key for c in screen_check_cases(defn, rows, 6, seed=4)[1]] != \
         [c.key for c in drawn]
     assert len(screen_check_cases(defn, rows, 99)[1]) == 20  # at most every design
+
+
+def test_provisional_regime_of_a_stopped_3d_run():
+    import json
+
+    from shellgrip.sweep.screen import provisional_regime
+
+    thr = {"dc": 0.15, "cf": 0.10, "dv_step": 0.01}
+    part = {"M_DC": 0.3, "M_CF": 0.05, "dVbar_end": -0.5, "thresholds": thr}
+    assert provisional_regime({"partial": part}) == (1, True, -0.5)  # a drop is final
+    part.update(M_DC=0.05, M_CF=1.26)
+    assert provisional_regime(json.dumps({"partial": part})) == (2, False, -0.5)
+    part.update(M_CF=0.02)
+    assert provisional_regime({"partial": part}) == (3, False, -0.5)
+    part.update(M_CF=float("nan"))
+    assert provisional_regime({"partial": part}) is None
+    assert provisional_regime({"traceback": "..."}) is None
+    assert provisional_regime("not json") is None
+
+
+def test_screen_agreement_tallies_stopped_runs_provisionally(tmp_path):
+    from shellgrip.sweep import SweepStore
+    from shellgrip.sweep.definition import Case, SweepSettings, design_spec
+    from shellgrip.sweep.screen import screen_agreement
+
+    thr = {"dc": 0.15, "cf": 0.10, "dv_step": 0.01}
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        for h, reg, part in ((0.05, 2, {"M_DC": 0.05, "M_CF": 1.2}),
+                             (0.02, 2, {"M_DC": 0.4, "M_CF": 0.2})):
+            a = Case(design_spec(h, 0.05), SweepSettings(solver="axisym"))
+            b = Case(design_spec(h, 0.05), SweepSettings(solver="shell"))
+            st.add_cases([a, b])
+            st.record_result(a.key, {"key": a.key, "status": "done", "metrics": {
+                "regime": reg, "certainty": 1.0, "uncertain": 0}}, attempts=1)
+            st.record_result(b.key, {"key": b.key, "status": "failed", "error": "stopped",
+                                     "details": {"partial": {**part, "dVbar_end": -0.7,
+                                                             "thresholds": thr}}}, attempts=1)
+        agr = screen_agreement(st)
+    assert (agr["compared"], agr["undetermined"]) == (0, 2)
+    p = agr["provisional"]
+    assert (p["n"], p["agree"], p["final"]) == (2, 1, 1)
+    by = {d["hbar"]: d for d in p["by_design"]}
+    assert by[0.02]["shell"] == "destructive" and by[0.02]["final"]
+    assert by[0.05]["shell"] == "constructive" and by[0.05]["agree"]

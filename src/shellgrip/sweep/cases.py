@@ -185,7 +185,10 @@ def shell_case(design, settings: SweepSettings) -> dict:
     imperfection, dVbar step and thresholds; ``settings.mesh`` is the number of equator
     nodes (``GripperMesh.from_level``; None: the solver's default mesh) and
     ``settings.options`` are further ``Deflate3DOptions`` fields.  A run that stops before
-    the end of the stroke raises (its metrics would describe a partial stroke).  Raises
+    the end of the stroke raises :class:`CaseStopped` (its metrics would describe a partial
+    stroke; they are kept in the row's details as ``partial``) -- unless deflate3d
+    classified it anyway (stopped in a snap: destructive, ``onset_method`` "snap_unresolved",
+    ``details.stopped`` says where).  Raises
     SolverUnavailable when this installation has no 3D deflation: no 3D result is ever
     made up.
     """
@@ -205,7 +208,9 @@ def shell_case(design, settings: SweepSettings) -> dict:
     summary = res.summary()
     summary.pop("files", None)
     summary.pop("curve_csv", None)
-    if res.stopped is not None or res.regime not in (1, 2, 3):
+    # a run that stopped is classified only where deflate3d classifies it (a snap it
+    # stopped in: destructive, onset method "snap_unresolved"); else it is no result
+    if res.regime not in (1, 2, 3):
         raise CaseStopped(f"3D deflation stopped at dVbar = {summary['dVbar_end']:.4f} "
                           f"before the end of the stroke: {res.stopped or res.regime_name}",
                           {"partial": summary})

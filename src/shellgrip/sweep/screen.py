@@ -206,7 +206,10 @@ def screen_agreement(store, keys_random=None) -> dict:
     A design counts when it has a finished screen row (solver ``axisym``) and a 3D row
     (solver ``shell``).  A 3D run that stopped before the end of the stroke (status
     ``failed``) has no regime: it is counted as ``undetermined``, never as agreement or
-    disagreement.
+    disagreement.  Where its row keeps the metrics up to the stop (``details.partial``),
+    it also gets a *provisional* regime from them (:func:`provisional_regime`), tallied
+    apart (``provisional``): a drop already above the M_DC threshold is final (M_DC only
+    grows), the other two classes could still change in the stroke not computed.
 
     Args:
         store: an open :class:`shellgrip.sweep.store.SweepStore`.
@@ -217,8 +220,10 @@ def screen_agreement(store, keys_random=None) -> dict:
         {"compared", "agree", "fraction", "undetermined", "confusion"
         {screen regime name: {3D regime name: count}}, "disagreements" [{hbar, tbar,
         screen, shell, certainty}], "groups" {"uncertain" | "certain" | "random":
-        {compared, agree, fraction, undetermined}}} -- ``fraction`` is None with nothing
-        compared; "random" only when a random subset is known.
+        {compared, agree, fraction, undetermined}}, "provisional" {n, agree, final
+        (provisional destructive calls, which cannot change), by_design [{hbar, tbar,
+        screen, shell, dVbar_end, final}]}} -- ``fraction`` is None with nothing compared;
+        "random" only when a random subset is known.
     """
     screen, shell = {}, {}
     for r in store.rows(solver="axisym"):
@@ -264,5 +269,46 @@ def screen_agreement(store, keys_random=None) -> dict:
     if rand is not None:
         groups["random"] = tally([k for k in both if k in rand])
         groups["random"]["drawn"] = len(rand)
-    out.update(confusion=confusion, disagreements=disagreements, groups=groups)
+    prov = []
+    for k in both:
+        s3 = shell[k]
+        if s3["status"] == "done" and s3["regime"] is not None:
+            continue
+        pr = provisional_regime(s3["details"])
+        if pr is None:
+            continue
+        reg, final, end = pr
+        prov.append({"hbar": k[0], "tbar": k[1], "screen": REGIME_NAMES[int(screen[k]["regime"])],
+                     "shell": REGIME_NAMES[reg], "dVbar_end": end, "final": final,
+                     "agree": reg == int(screen[k]["regime"])})
+    out.update(confusion=confusion, disagreements=disagreements, groups=groups,
+               provisional={"n": len(prov), "agree": sum(p["agree"] for p in prov),
+                            "final": sum(p["final"] for p in prov), "by_design": prov})
     return out
+
+
+def provisional_regime(details) -> tuple[int, bool, float] | None:
+    """(regime, final, dVbar_end) of a 3D run that stopped early, from the metrics up to
+    its stop (``details`` of its store row, JSON text or dict, with ``partial`` = the
+    deflation summary); None without them.  ``final``: M_DC already exceeds its threshold,
+    so the run is destructive whatever the rest of the stroke does; otherwise the class
+    (constructive if M_CF exceeds its threshold, else film deformation) is provisional."""
+    import json
+
+    if isinstance(details, str):
+        try:
+            details = json.loads(details)
+        except ValueError:
+            return None
+    part = (details or {}).get("partial") or {}
+    thr = part.get("thresholds") or {}
+    m_dc, m_cf = part.get("M_DC"), part.get("M_CF")
+    if m_dc is None or m_cf is None or not thr:
+        return None
+    m_dc, m_cf = float(m_dc), float(m_cf)
+    if not (math.isfinite(m_dc) and math.isfinite(m_cf)):
+        return None
+    end = float(part.get("dVbar_end", math.nan))
+    if m_dc > thr["dc"]:
+        return int(Regime.DESTRUCTIVE), True, end
+    return int(Regime.CONSTRUCTIVE if m_cf > thr["cf"] else Regime.FILM), False, end
