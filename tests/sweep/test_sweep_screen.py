@@ -167,3 +167,21 @@ def test_screen_agreement_tallies_stopped_runs_provisionally(tmp_path):
     by = {d["hbar"]: d for d in p["by_design"]}
     assert by[0.02]["shell"] == "destructive" and by[0.02]["final"]
     assert by[0.05]["shell"] == "constructive" and by[0.05]["agree"]
+
+
+def test_map_marks_3d_results_and_stopped_3d_runs(tmp_path):
+    from shellgrip.sweep.regime_map import plot_regime_map
+
+    st = _stored(tmp_path, [
+        (0.02, 0.05, "axisym", "done", 1, False), (0.02, 0.05, "shell", "done", 2, None),
+        (0.05, 0.05, "axisym", "done", 2, True), (0.05, 0.05, "shell", "failed", None, None),
+        (0.08, 0.01, "axisym", "done", 3, False),
+    ])
+    st.close()
+    m = plot_regime_map(tmp_path / "s.sqlite", tmp_path / "map.png")
+    assert (tmp_path / "map.png").stat().st_size > 10_000
+    assert (m["shell_results"], m["shell_stopped"], m["designs"]) == (1, 1, 3)
+    # the 3D result replaces the screen's class; the stopped run leaves the screen's
+    assert m["regime_counts"] == {"destructive": 0, "constructive": 2, "film deformation": 1,
+                                  "no result": 0}
+    assert m["screen_agreement"]["compared"] == 1 and m["screen_agreement"]["agree"] == 0

@@ -10,6 +10,8 @@ store has one, else the axisymmetric screen, else a custom solver's.  It draws
   (:func:`cell_boundaries`); for scattered designs, the 0.5 contour of each regime's
   indicator field on their triangulation,
 * the constructive region outlined in a thick line,
+* designs shown from a 3D result (open squares), designs whose 3D run stopped before it
+  could classify them (open triangles; the screen's class is shown there),
 * designs the screen marked uncertain (open circles) and chosen designs (stars; the
   default design hbar = 0.052, tbar = 0.048 unless told otherwise),
 * beside the map, three example P-V curves from the stored curve files, one per regime
@@ -142,16 +144,24 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
 
     Returns:
         {"map": out, "designs": n, "regime_counts": {...}, "examples": {...},
-         "solvers": [...], "boundaries": boundary_summary(...)}
+         "solvers": [...], "uncertain": n, "shell_results": designs shown from 3D,
+         "shell_stopped": designs whose 3D run stopped unclassified (the screen shown),
+         "screen_agreement": screen_agreement(...) or None, "boundaries": ...}
     """
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
     from shellgrip.plots import new_figure, save
+    from shellgrip.sweep.screen import screen_agreement
 
     with SweepStore(store_path, readonly=True) as store:
         pts = map_points(store)
         if not pts:
             raise ValueError(f"sweep store {store_path} has no cases to map")
+        # 3D runs that stopped unclassified: the map shows the screen's class there
+        stopped3d = sorted({(round(r["hbar"], 12), round(r["tbar"], 12))
+                            for r in store.rows(status="failed", solver="shell")
+                            if r["hbar"] is not None})
+        agreement = screen_agreement(store)
         examples = {}
         for reg in (1, 2, 3):
             cand = [p for p in pts if p.regime == reg and p.row["curve_path"]]
@@ -198,6 +208,15 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
     if missing:
         ax.plot([p.hbar for p in missing], [p.tbar for p in missing], "x", color="0.4", ms=7,
                 label="no result (failed / unavailable / pending)")
+    by3d = [p for p in pts if p.regime is not None and p.solver == "shell"]
+    if by3d:
+        ax.plot([p.hbar for p in by3d], [p.tbar for p in by3d], "s", mfc="none", mec="k",
+                ms=9, mew=1.4, label="3D result")
+    shown = {(p.hbar, p.tbar): p for p in pts}
+    st3 = [k for k in stopped3d if k in shown and shown[k].solver != "shell"]
+    if st3:
+        ax.plot([k[0] for k in st3], [k[1] for k in st3], "^", mfc="none", mec="k", ms=7,
+                label="3D stopped early (screen shown)")
     unc = [p for p in pts if p.uncertain]
     if unc:
         ax.plot([p.hbar for p in unc], [p.tbar for p in unc], "o", mfc="none", mec="k", ms=6,
@@ -246,5 +265,8 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
     return {"map": str(out), "designs": len(pts), "regime_counts": counts,
             "examples": {REGIME_NAMES[r]: {"hbar": p.hbar, "tbar": p.tbar}
                          for r, (p, _) in examples.items()},
-            "solvers": solvers, "uncertain": len(unc),
+            "solvers": solvers, "uncertain": len(unc), "shell_results": len(by3d),
+            "shell_stopped": len(st3),
+            "screen_agreement": agreement if agreement["compared"] or agreement["undetermined"]
+            else None,
             "boundaries": boundary_summary(pts) if on_grid else {}}
