@@ -150,6 +150,11 @@ def test_cli_entry_rejects_bad_options_before_computing():
     with pytest.raises(ValueError, match="method"):
         Deflate3DOptions(method="explicit")
     assert Deflate3DOptions(method="arclength").method == "static"
+    with pytest.raises(ValueError, match="energy-excess"):
+        run_cli(d, to=0.1, method="dynamic", imperfection="none", mesh=None, out=None,
+                log=None, energy_excess="ignore")
+    with pytest.raises(ValueError, match="energy_excess"):
+        Deflate3DOptions(energy_excess="ignore")
 
 
 def test_interrupted_dynamic_run_resumes_to_the_same_curve(tmp_path):

@@ -98,7 +98,7 @@ def test_options_validation():
         DynamicsOptions(dt_min=1.0, dt_initial=0.1)
 
 
-def _bouncing_ball(energy_tol):
+def _bouncing_ball(energy_tol, dt_min=1e-7, energy_excess="stop"):
     # a 1 kg ball dropped from 10 mm onto a stiff one-sided spring (a penalty contact):
     # exactly, no energy is lost or gained, so it returns to 10 mm after each bounce
     m, g, kc, h0 = 1.0, 9.81, 1e6, 0.01
@@ -109,8 +109,9 @@ def _bouncing_ball(energy_tol):
     sys_ = DynamicsSystem(mass=np.array([m]), internal=internal,
                           energy=lambda u: 0.5 * kc * min(u[0], 0.0) ** 2,
                           external=lambda t: np.array([-m * g]))
-    o = DynamicsOptions(t_end=0.5, dt_initial=0.005, dt_min=1e-7, dt_max=0.005, alpha=0.0,
-                        rayleigh_beta=0.0, rtol=1e-12, atol=1e-12, energy_tol=energy_tol)
+    o = DynamicsOptions(t_end=0.5, dt_initial=0.005, dt_min=dt_min, dt_max=0.005, alpha=0.0,
+                        rayleigh_beta=0.0, rtol=1e-12, atol=1e-12, energy_tol=energy_tol,
+                        energy_excess=energy_excess)
     r = integrate(sys_, np.array([h0]), o)
     u = np.array([x[0] for x in r.u])
     # mechanical energy incl. gravity's potential, relative to the initial m g h0
@@ -129,6 +130,20 @@ def test_energy_check_stops_penalty_contact_from_gaining_energy():
     assert E.max() <= 1.0 + 1e-3 * len(E)
     assert min(checked.t[i + 1] - checked.t[i] for i in range(len(checked.t) - 1)) < 0.005
     assert checked.t[-1] == pytest.approx(0.5)
+
+
+def test_energy_projection_at_dt_min_balances_the_gaining_steps():
+    # with dt_min = 1e-4 s the impacts still gain energy at dt_min: "stop" ends the run
+    # there, "project" takes the excess out of the kinetic energy and goes on, and the
+    # energy never exceeds its start.  (Steps that lose energy at an impact are accepted,
+    # so the ball loses energy over the bounces: the check is one-sided by design.)
+    with pytest.raises(DynamicsError, match="energy grows"):
+        _bouncing_ball(1e-3, dt_min=1e-4)
+    r, E = _bouncing_ball(1e-3, dt_min=1e-4, energy_excess="project")
+    assert r.t[-1] == pytest.approx(0.5)
+    assert r.energy_projections > 0 and r.energy_removed > 0
+    assert E.max() <= 1.0 + 1e-3 * len(E)
+    assert E[-1] + r.energy_removed / (9.81 * 0.01) <= 1.0 + 1e-3 * len(E)
 
 
 def test_energy_check_leaves_a_smooth_oscillator_alone():

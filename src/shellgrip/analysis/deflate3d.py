@@ -89,6 +89,12 @@ class Deflate3DOptions:
             pressure swings of +-30 kPa and a false "snap" on the (0.04, 0.06) design).
             The reference energy has a floor of E hbar^3 V0 / 100 (the start from rest).
             None: no check.
+        energy_excess: dynamic: a step that still gains energy at dt_min -- "project":
+            accept it with the velocities scaled down so that the step's energy
+            balance holds (the excess taken out of the kinetic energy; a numerical device
+            for this quasi-static run, not physics; the energy removed is reported as
+            ``energy_removed_J`` and as a fraction of the largest strain energy); "stop":
+            stop the run there (regime undetermined; default).
     """
 
     to: float = 0.84
@@ -117,6 +123,7 @@ class Deflate3DOptions:
     contact: bool = True
     contact_stiffness: float | None = None
     energy_tol: float | None = 0.02
+    energy_excess: str = "stop"
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -130,6 +137,9 @@ class Deflate3DOptions:
                              f"{self.imperfection!r}")
         if not (self.period > 0):
             raise ValueError(f"period must be > 0 s, got {self.period!r}")
+        if self.energy_excess not in ("stop", "project"):
+            raise ValueError(f"energy_excess must be 'stop' or 'project', got "
+                             f"{self.energy_excess!r}")
 
 
 @dataclass(frozen=True)
@@ -175,6 +185,8 @@ class Deflation3D:
     model: object = None
     stability_lost_dVbar: float = math.nan
     contact_gap: np.ndarray | None = None
+    energy_removed: float = 0.0
+    energy_projections: int = 0
 
     @property
     def contact_dVbar(self) -> float:
@@ -212,6 +224,11 @@ class Deflation3D:
             "increments": self.increments, "elapsed_s": self.elapsed_s,
             "timings_s": self.timings,
             "kinetic_to_strain_max": _ke_ratio(self.kinetic, self.strain),
+            "energy_removed_J": self.energy_removed,
+            "energy_projections": self.energy_projections,
+            "energy_removed_ratio": (self.energy_removed / float(np.max(self.strain))
+                                     if self.strain.size and np.max(self.strain) > 0
+                                     else math.nan),
             "volume_error_max": float(np.max(self.volume_error)) if self.volume_error.size
             else math.nan,
             "V0_m3": self.V0, "mesh": self.mesh, "imperfection": self.imperfection,
@@ -276,9 +293,12 @@ class _Checkpoint:
             if str(z["tag"]) != self.tag:
                 return None
             state = {k[6:]: z[k] for k in z.files if k.startswith("state_")}
-            for k in ("lam", "t", "dt", "dissipated", "work", "scale"):
-                state[k] = float(state[k])
-            state["step"] = int(state["step"])
+            for k in ("lam", "t", "dt", "dissipated", "work", "scale", "energy_removed"):
+                if k in state:
+                    state[k] = float(state[k])
+            for k in ("step", "energy_projections"):
+                if k in state:
+                    state[k] = int(state[k])
             rec = {k[4:]: list(z[k]) for k in z.files if k.startswith("rec_")}
             rows = [[int(r[0]), *map(float, r[1:7]), int(r[7]), *map(float, r[8:])]
                     for r in z["rows"]]
@@ -483,7 +503,8 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
                 ckpt.maybe_save(state, rec, rows, writer, checkpoint_every)
 
             u_end = _run_dynamic(model, options, timer, log_state, restart=restart,
-                                 checkpoint=save if ckpt is not None else None)
+                                 checkpoint=save if ckpt is not None else None,
+                                 diagnostics=diagnostics)
         else:
             u_end = _run_static(model, options, timer, log_state, p_scale, diagnostics)
     except _PathStopped as exc:
@@ -514,7 +535,9 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         imperfection=seed.to_dict(), timings=timings, elapsed_s=elapsed, files=files,
         stopped=stopped, V0=model.V0, final_u=u_end, model=model,
         stability_lost_dVbar=diagnostics.get("stability_lost_dVbar", math.nan),
-        contact_gap=arr["gap"], **metrics)
+        contact_gap=arr["gap"],
+        energy_removed=float(diagnostics.get("energy_removed_J", 0.0)),
+        energy_projections=int(diagnostics.get("energy_projections", 0)), **metrics)
     if out is not None:
         if u_end is not None and rec["t"]:
             writer.maybe_snapshot(len(rec["t"]) - 1, rec["t"][-1], rec["dv"][-1], u_end, 0.0,
@@ -619,9 +642,11 @@ class _PathStopped(RuntimeError):
 
 
 def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_state,
-                 restart: dict | None = None, checkpoint=None):
+                 restart: dict | None = None, checkpoint=None, diagnostics: dict | None = None):
     """The dynamic path; ``restart``: an integrator state to continue from (resume);
-    ``checkpoint(state)``: called with the integrator state after every increment."""
+    ``checkpoint(state)``: called with the integrator state after every increment;
+    ``diagnostics``: receives energy_removed_J and energy_projections (velocity
+    projections of the energy check)."""
     from shellgrip.solvers.dynamics import DynamicsError, DynamicsOptions, DynamicsSystem, integrate
 
     V0 = model.V0
@@ -647,7 +672,8 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
                            damping_tangent=o.damping_tangent, energy_tol=o.energy_tol,
                            # the work of the pressure scale over 1 % of the stroke: the
                            # floor of the reference energy near the start
-                           energy_scale=d.shell.E * d.hbar ** 3 * V0 * 0.01)
+                           energy_scale=d.shell.E * d.hbar ** 3 * V0 * 0.01,
+                           energy_excess=o.energy_excess)
     u0 = np.zeros(model.n_free)
     if restart is None:
         log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)
@@ -655,6 +681,9 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
 
     def on_step(info):
         last["u"] = info["u"]
+        if diagnostics is not None:
+            diagnostics["energy_removed_J"] = info["restart"]["energy_removed"]
+            diagnostics["energy_projections"] = info["restart"]["energy_projections"]
         log_state(info["step"], info["t"], info["u"], info["lam"], info["kinetic"],
                   info["iterations"], info["dt"], target(info["t"]))
         if checkpoint is not None:
@@ -663,6 +692,9 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
     try:
         integrate(system, u0, dopt, on_step=on_step, keep_every=10**9, restart=restart)
     except DynamicsError as exc:
+        if diagnostics is not None:
+            diagnostics["energy_removed_J"] = exc.result.energy_removed
+            diagnostics["energy_projections"] = exc.result.energy_projections
         raise _PathStopped(str(exc), last["u"]) from None
     return last["u"]
 
@@ -992,13 +1024,14 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
 
 
 def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log,
-            resume: bool = False) -> dict:
+            resume: bool = False, energy_excess: str | None = None) -> dict:
     """What ``shellgrip deflate --solver shell`` runs: :func:`deflate3d`, its summary dict
     (the JSON fields of issue 5).
 
     ``imperfection``: a fraction of h for each dome mode ("0.01"), "none", or the path of a
     mode file (.npz, :func:`shellgrip.shell.imperfections.file_imperfection`, scaled to
-    0.01 h when it holds a ``mode``).  ``mesh``: the equator node count N or None."""
+    0.01 h when it holds a ``mode``).  ``mesh``: the equator node count N or None.
+    ``energy_excess``: "stop" or "project" (None: the option's default)."""
     text = str(imperfection).strip()
     amp, path = 0.01, None
     if text.lower() == "none":
@@ -1017,8 +1050,11 @@ def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log
         except ValueError:
             raise ValueError(f"--mesh for the shell solver is the number of equator nodes "
                              f"(a multiple of 4, e.g. 32), got {mesh!r}") from None
+    if energy_excess is not None and energy_excess not in ("stop", "project"):
+        raise ValueError(f"--energy-excess must be stop or project, got {energy_excess!r}")
+    extra = {} if energy_excess is None else {"energy_excess": energy_excess}
     opt = Deflate3DOptions(to=to, method=method, mesh=_mesh_option(mesh),
-                           imperfection=amp, imperfection_file=path)
+                           imperfection=amp, imperfection_file=path, **extra)
     res = deflate3d(design, opt, out=out, progress=log if log is not None else False,
                     resume=resume)
     return res.summary()

@@ -32,6 +32,9 @@ def register(app: typer.Typer) -> None:
         out: str = typer.Option(None, help="folder for pv_curve.csv, state.npz, deflate.json."),
         resume: bool = typer.Option(False, help="continue an interrupted run in --out "
                                     "(axisym; shell: the dynamic method's checkpoint)."),
+        energy_excess: str = typer.Option(None, help="shell, dynamic: a step still gaining "
+                                                     "energy at dt_min: stop (default) or "
+                                                     "project (its velocity scaled down)."),
         quiet: bool = typer.Option(False, help="no progress lines."),
         json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
     ):
@@ -53,7 +56,8 @@ def register(app: typer.Typer) -> None:
             log = None if quiet else (lambda s: echo(s, quiet=json_out))
             summary = run_cli(design, to=to, method=method or "dynamic",
                               imperfection=imperfection,
-                              mesh=mesh, out=out, log=log, resume=resume)
+                              mesh=mesh, out=out, log=log, resume=resume,
+                              energy_excess=energy_excess)
             if json_out:
                 emit_json(summary)
             else:

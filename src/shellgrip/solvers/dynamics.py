@@ -72,6 +72,15 @@ class DynamicsOptions:
     # rest (all energies ~0, the start-up impulse of a constraint) are not judged against 0
     energy_tol: float | None = None
     energy_scale: float = 0.0
+    # what a step that still gains energy at dt_min does: "stop" the run, or "project" --
+    # accept it with its velocity scaled down so that the step's energy balance holds (the
+    # excess is taken out of the kinetic energy; a numerical device for quasi-static runs,
+    # not physics: the energy removed is counted in DynamicsResult.energy_removed).  A step
+    # whose excess exceeds its kinetic energy stops the run either way.
+    energy_excess: str = "stop"
+    # "project": this many projections in consecutive accepted steps stop the run (the
+    # integrator keeps gaining energy at dt_min: projecting would only hide it)
+    max_consecutive_projections: int = 20
 
     def __post_init__(self):
         if not (-1 / 3 - 1e-12 <= self.alpha <= 0):
@@ -83,6 +92,9 @@ class DynamicsOptions:
             raise ValueError(f"Rayleigh beta must be >= 0 s, got {self.rayleigh_beta}")
         if self.energy_tol is not None and not self.energy_tol > 0:
             raise ValueError(f"energy_tol must be > 0 or None, got {self.energy_tol}")
+        if self.energy_excess not in ("stop", "project"):
+            raise ValueError("energy_excess must be 'stop' or 'project', got "
+                             f"{self.energy_excess!r}")
         if self.damping_tangent not in ("current", "step_start"):
             raise ValueError("damping_tangent must be 'current' or 'step_start', got "
                              f"{self.damping_tangent!r}")
@@ -127,6 +139,8 @@ class DynamicsResult:
     elapsed_s: float = 0.0
     stopped: str | None = None
     energy_rejections: int = 0
+    energy_projections: int = 0  # steps accepted with their velocity scaled down
+    energy_removed: float = 0.0  # kinetic energy those projections took out (J)
 
 
 def _as_sparse(K):
@@ -186,6 +200,8 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     scale = max(np.linalg.norm(f_n[free]), np.linalg.norm(np.atleast_1d(fe_n)), 1e-30)
     if restart is not None:
         scale = float(restart["scale"])
+        res.energy_removed = float(restart.get("energy_removed", 0.0))
+        res.energy_projections = int(restart.get("energy_projections", 0))
 
     def potential(uu):
         return float(system.energy(uu)) if system.energy is not None else math.nan
@@ -212,6 +228,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         dt, dissipated = float(restart["dt"]), float(restart["dissipated"])
         step = int(restart["step"])
     t0 = time.perf_counter()
+    run_of_projections = 0
     while t < o.t_end - 1e-12 * o.t_end:
         dt = min(dt, o.t_end - t)
         t1 = t + dt
@@ -292,6 +309,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         fw_1 = fe1 + (lam1 * dg1 if dg1 is not None else 0.0)
         w_step = float(0.5 * np.dot(np.broadcast_to(fw_n + fw_1, du_step.shape), du_step))
         U_1 = potential(u1)
+        projected = False
         if energy_check:
             E_n = 0.5 * float(v @ (m * v)) + U_n
             E_1 = 0.5 * float(v1 @ (m * v1)) + U_1
@@ -299,15 +317,40 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
             budget = o.energy_tol * max(abs(E_n), abs(E_1), abs(work), o.energy_scale, 1e-300)
             if excess > budget:
                 res.energy_rejections += 1
-                if dt <= o.dt_min * (1 + 1e-9):
+                at_min = dt <= o.dt_min * (1 + 1e-9)
+                kin1 = 0.5 * float(v1 @ (m * v1))
+                if (at_min and o.energy_excess == "project" and excess < kin1
+                        and run_of_projections < o.max_consecutive_projections):
+                    # scale v1 so the step balances: kinetic energy kin1 - excess
+                    v1 = v1 * math.sqrt((kin1 - excess) / kin1)
+                    damp1 = o.rayleigh_beta * ((K_n if frozen_damping else K1) @ v1)
+                    d_new = float(v1 @ (o.rayleigh_beta * (K1 @ v1))) * dt
+                    removed_step = kin1 - 0.5 * float(v1 @ (m * v1))
+                    res.energy_projections += 1
+                    res.energy_removed += removed_step
+                    run_of_projections += 1
+                    d_step = d_new
+                    projected = True
+                elif at_min:
                     res.elapsed_s = time.perf_counter() - t0
+                    why = ""
+                    if o.energy_excess == "project":
+                        why = (f"; after {run_of_projections} projected steps in a row"
+                               if run_of_projections >= o.max_consecutive_projections else
+                               f"; more than the kinetic energy {kin1:.3g} J, so no "
+                               "velocity projection can balance it")
                     res.stopped = (f"energy grows by {excess:.3g} J in one step at t = {t1:.6g} s "
-                                   f"with dt = dt_min = {dt:.3g} s (tolerance {budget:.3g} J): "
-                                   "the integration is unreliable here (non-smooth contact?)")
+                                   f"with dt = dt_min = {dt:.3g} s (tolerance {budget:.3g} J"
+                                   + why
+                                   + "): the integration is unreliable here (non-smooth "
+                                   "contact?)")
                     raise DynamicsError(res.stopped, res)
-                dt = max(o.dt_min, dt * o.cut)
-                continue
+                else:
+                    dt = max(o.dt_min, dt * o.cut)
+                    continue
         # accept
+        if not projected:
+            run_of_projections = 0
         dissipated += d_step
         work += w_step
         U_n = U_1
@@ -325,7 +368,9 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                     "u": u, "v": v, "kinetic": 0.5 * float(v @ (m * v)),
                     "restart": {"u": u, "v": v, "a": a, "lam": lam, "t": t, "dt": dt,
                                 "step": step, "dissipated": dissipated, "work": work,
-                                "scale": scale, "damping": damping_n}}
+                                "scale": scale, "damping": damping_n,
+                                "energy_removed": res.energy_removed,
+                                "energy_projections": res.energy_projections}}
             if on_step(info) is False:
                 res.stopped = "stopped by callback"
                 break
