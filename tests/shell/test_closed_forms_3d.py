@@ -58,3 +58,23 @@ def test_gent_balloon_volume_control_through_max_and_min():
     i = (bp.stretch > lmax) & (bp.stretch < lmin)
     assert np.all(np.diff(bp.normalized[i]) < 0)
     assert 0 < np.abs(bp.bending).max() < 1e-3 * pmax
+
+
+def test_gent_balloon_follower_pressure_arc_length_through_max_and_min():
+    # VERIFICATION.md #4 again, now under pressure control: a follower pressure (nodal
+    # forces p dV/dx, load stiffness p d2V/dx2) traced by arc length through the pressure
+    # maximum (a limit point that load control cannot pass) and the minimum after it
+    bp = b.gent_balloon_pressure_path(level=1, t_over_R=0.01, stretch_end=3.0)
+    assert bp.completed and bp.stretch[-1] >= 3.0
+    exact = theory.gent_balloon_pressure(bp.stretch[1:], 37.54)
+    err = np.abs(bp.normalized[1:] / exact - 1)
+    # the 12 flat facets of level 1 bend at small stretch (0.8 % at stretch 1.02); past
+    # 1.3 the membrane closed form (R0 = R_eff of the discrete sphere) holds to 0.2 %
+    assert err.max() < 1e-2 and err[bp.stretch[1:] >= 1.3].max() < 2e-3
+    lmax, pmax = b._extremum(bp.stretch, bp.normalized, "max")
+    lmin, pmin = b._extremum(bp.stretch, bp.normalized, "min")
+    assert abs(pmax / 1.2804 - 1) < 0.005 and abs(lmax - 1.4282) < 0.01
+    assert abs(pmin / 1.0661 - 1) < 0.005 and abs(lmin - 2.5839) < 0.02
+    assert len(bp.limit_points) == 1 and abs(bp.limit_points[0] / 1.2804 - 1) < 0.005
+    i = (bp.stretch > lmax + 0.05) & (bp.stretch < lmin - 0.05)
+    assert i.sum() >= 3 and np.all(np.diff(bp.normalized[i]) < 0)  # load factor falls

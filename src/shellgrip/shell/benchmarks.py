@@ -200,6 +200,7 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (tube_ring_case, dict(load="follower", n_circ=16)),
             (tube_ring_case, dict(load="dead", n_circ=16)),
             (gent_balloon_case, dict(level=2)),
+            (gent_balloon_pressure_case, dict(level=1)),
         ]
     else:
         jobs = [
@@ -213,6 +214,7 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (tube_ring_case, dict(load="follower", n_circ=32)),
             (tube_ring_case, dict(load="dead", n_circ=32)),
             (gent_balloon_case, dict(level=3)),
+            (gent_balloon_pressure_case, dict(level=2)),
         ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=96))
              for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
     out = []
@@ -710,6 +712,130 @@ def gent_balloon_case(level: int = 3, t_over_R: float = 0.01, stretches=None,
                         GENT_BALLOON_MAX[1], pmax, tolerance, txt + f"{lmax:.4f} (1.4282)",
                         bp.n_nodes, bp.ndof, dt),
         BenchmarkResult("#4 Gent balloon (volume ctrl), min pR/(Gt)",
+                        GENT_BALLOON_MIN[1], pmin, tolerance, txt + f"{lmin:.4f} (2.5839)",
+                        bp.n_nodes, bp.ndof, dt),
+    ]
+
+
+@dataclass(frozen=True)
+class BalloonPressurePath:
+    """Pressure-controlled inflation of a closed shell sphere traced by arc length.
+
+    Attributes:
+        stretch: (k,) equibiaxial stretch (V / V0)^(1/3) of each converged point.
+        normalized: (k,) p R_eff / (G t) (the arc length's load factor).
+        radius_spread: (k,) (max - min) / mean of the vertex distances from the centre.
+        limit_points: load factors at the pressure maxima along the path.
+        completed: reached ``stretch_end``; message: why the run stopped.
+    """
+
+    stretch: np.ndarray
+    normalized: np.ndarray
+    radius_spread: np.ndarray
+    limit_points: tuple
+    completed: bool
+    message: str
+    n_nodes: int
+    ndof: int
+    cutbacks: int
+
+
+def gent_balloon_pressure_path(level: int = 2, t_over_R: float = 0.01,
+                               stretch_end: float = 3.0, material=None, R: float = 0.01,
+                               options=None, log=None) -> BalloonPressurePath:
+    """Inflate an icosphere of Gent shell elements by a **follower pressure** traced by
+    arc length (:func:`shellgrip.shell.static.arc_length_crisfield` with ``load``).
+
+    The pressure p = lam G t / R_eff acts on the current surface: nodal forces
+    p dV/dx (V the enclosed volume, :mod:`shellgrip.shell.cavity`), load stiffness
+    p d2V/dx2 (symmetric: the surface is closed).  Pressure control alone cannot pass the
+    pressure maximum (a limit point); the arc length goes through it and the minimum
+    after it.  Supports and material as :func:`gent_balloon_path`.  The arc length
+    measures vertex displacements; the run stops at ``stretch_end``.
+    """
+    import scipy.sparse as sp
+
+    from shellgrip.materials import ECOFLEX_00_30
+    from shellgrip.shell.cavity import enclosed_volume, volume_gradient, volume_hessian
+    from shellgrip.shell.static import ArcLengthOptions, _accurate_factor, arc_length_crisfield
+    from shellgrip.solvers.linear import single_threaded_blas
+
+    material = ECOFLEX_00_30 if material is None else material
+    if not stretch_end > 1.0:
+        raise ValueError(f"stretch_end must be > 1, got {stretch_end}")
+    t = t_over_R * R
+    mesh = icosphere_mesh(R, level)
+    s = mesh.node_sets
+    sup = Supports(fixed=((s["x"], (1, 2)), (s["y"], (0, 2)), (s["z"], (0, 1))))
+    model = ShellModel(mesh, material, t, sup)
+    tri, X = mesh.triangles, mesh.points
+    nP, free = mesh.n_points, model.free
+    V0 = enclosed_volume(X, tri)
+    Reff = 3.0 * V0 / float(mesh.triangle_areas().sum())
+    ps = float(material.G) * t / Reff
+    zeros_e = sp.csr_matrix((model.n_edges, model.n_edges))
+
+    def points(x):
+        return X + model.displacements(model.expand(x))
+
+    def load(x):
+        g = np.zeros(model.ndof)
+        g[: 3 * nP] = ps * volume_gradient(points(x), tri)
+        return g[free]
+
+    def residual(x):
+        return model.gradient(model.expand(x))[free]
+
+    def factor(x, lam):
+        HV = sp.block_diag([volume_hessian(points(x), tri), zeros_e]).tocsr()[free][:, free]
+        return _accurate_factor((model.hessian(model.expand(x)) - lam * ps * HV).tocsc())
+
+    w = np.zeros(model.ndof)
+    w[: 3 * nP] = 1.0
+    stretch = [1.0]
+    spread = [0.0]
+
+    def callback(x, lam, step):
+        xx = points(x)
+        stretch.append(float((enclosed_volume(xx, tri) / V0) ** (1.0 / 3.0)))
+        rad = np.linalg.norm(xx, axis=1)
+        spread.append(float(np.ptp(rad) / rad.mean()))
+        if log is not None:
+            log(f"balloon arc length {step}: p R/(G t) = {lam:.6f}, stretch {stretch[-1]:.4f}")
+        return stretch[-1] >= stretch_end
+
+    opt = options or ArcLengthOptions(dlam0=0.05, ds_max=20.0, max_steps=400, rtol=1e-8,
+                                      target_iter=4)
+    with single_threaded_blas():
+        path = arc_length_crisfield(residual, factor, None, np.zeros(len(free)), 10.0,
+                                    weights=w[free], options=opt, callback=callback,
+                                    load=load, store=lambda v: np.zeros(0))
+    done = stretch[-1] >= stretch_end
+    return BalloonPressurePath(np.array(stretch), np.asarray(path.lams), np.array(spread),
+                               path.limit_points, done,
+                               f"reached stretch {stretch[-1]:.4f}" if done else path.message,
+                               nP, len(free), path.cutbacks)
+
+
+def gent_balloon_pressure_case(level: int = 2, t_over_R: float = 0.01,
+                               tolerance: float = 0.005) -> list[BenchmarkResult]:
+    """Gent balloon (VERIFICATION.md #4) under a follower pressure traced by arc length
+    (:func:`gent_balloon_pressure_path`): the pressure maximum and minimum (parabola
+    through the samples around each) against 1.2804 and 1.0661.  Two rows."""
+    t0 = time.perf_counter()
+    bp = gent_balloon_pressure_path(level, t_over_R)
+    dt = time.perf_counter() - t0
+    if not bp.completed:
+        raise ValueError(f"Gent balloon (pressure, arc length) stopped: {bp.message}")
+    lmax, pmax = _extremum(bp.stretch, bp.normalized, "max")
+    lmin, pmin = _extremum(bp.stretch, bp.normalized, "min")
+    txt = (f"icosphere level {level}, t/R = {t_over_R:g}, {len(bp.stretch) - 1} arc-length "
+           f"steps; extremum at lambda = ")
+    return [
+        BenchmarkResult("#4 Gent balloon (follower p, arc length), max pR/(Gt)",
+                        GENT_BALLOON_MAX[1], pmax, tolerance, txt + f"{lmax:.4f} (1.4282)",
+                        bp.n_nodes, bp.ndof, dt),
+        BenchmarkResult("#4 Gent balloon (follower p, arc length), min pR/(Gt)",
                         GENT_BALLOON_MIN[1], pmin, tolerance, txt + f"{lmin:.4f} (2.5839)",
                         bp.n_nodes, bp.ndof, dt),
     ]

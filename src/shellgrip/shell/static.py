@@ -164,7 +164,7 @@ def _limit_points(lams) -> tuple:
 
 def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float = 0.0,
                          weights=None, options: ArcLengthOptions | None = None,
-                         log=None, callback=None, store=None) -> ArcLengthPath:
+                         log=None, callback=None, store=None, load=None) -> ArcLengthPath:
     """Trace residual(x) = lam f through limit points by Crisfield's arc-length method.
 
     Equations: R(x, lam) = residual(x) - lam f = 0 plus the arc-length constraint of each
@@ -189,14 +189,32 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
         log: callable(str): one line per step (load, arc length, iterations, residual).
         callback: f(x, lam, step) at each converged point; return True to stop.
         store: g(x) -> array kept per point instead of the whole x (default: x).
+        load: x -> f(x) (n,), a reference load that depends on the state (a follower
+            pressure): the load is then lam f(x), ``f`` only its value at x0 (may be
+            None), and ``factor`` is called as factor(x, lam) and must solve with the
+            whole tangent dR/dx = K(x) - lam df/dx (the load stiffness included).
 
     Returns an :class:`ArcLengthPath`; it does not raise on a stall but stops with
     ``completed=False`` and a message naming the load factor, the residual history of
     the last attempt and the option to change, keeping every point computed.
     """
     opt = options or ArcLengthOptions()
-    f = np.asarray(f, float)
     x = np.array(x0, float)
+    if load is None:
+        f_const = np.asarray(f, float)
+
+        def F(xx):
+            return f_const
+
+        def fac(xx, lm):
+            return factor(xx)
+    else:
+        def F(xx):
+            return np.asarray(load(xx), float)
+
+        def fac(xx, lm):
+            return factor(xx, lm)
+    f = F(x)
     n = x.size
     w = np.ones(n) if weights is None else np.asarray(weights, float)
     lam = float(lam0)
@@ -211,7 +229,7 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
     def tol(lm):
         return opt.rtol * fnorm * max(abs(lm), 0.01 * abs(lam_end))
 
-    solve0 = factor(x)
+    solve0 = fac(x, lam0)
     dxf = solve0(f)
     ds0 = abs(opt.dlam0) * np.sqrt(wdot(dxf, dxf) + psi2F2)
     if not np.isfinite(ds0) or ds0 <= 0:
@@ -241,7 +259,8 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
             ok = False
             for it in range(opt.max_iter + 1):
                 try:
-                    r = np.asarray(residual(x + Dx), float) - (lam + Dl) * f
+                    f_it = F(x + Dx)
+                    r = np.asarray(residual(x + Dx), float) - (lam + Dl) * f_it
                 except (FloatingPointError, ValueError):
                     break
                 rn = float(np.linalg.norm(r))
@@ -254,9 +273,9 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
                 if it == opt.max_iter:
                     break
                 try:
-                    sol = factor(x + Dx)
+                    sol = fac(x + Dx, lam + Dl)
                     du_r = -sol(r)
-                    du_f = sol(f)
+                    du_f = sol(f_it)
                 except (ValueError, RuntimeError, np.linalg.LinAlgError):
                     break
                 if not (np.all(np.isfinite(du_r)) and np.all(np.isfinite(du_f))):
@@ -279,7 +298,7 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
                 Dl = Dl + dlam
                 ref_dx = Dx
                 if np.sqrt(wdot(corr, corr)) <= opt.xtol * ds:
-                    r = np.asarray(residual(x + Dx), float) - (lam + Dl) * f
+                    r = np.asarray(residual(x + Dx), float) - (lam + Dl) * F(x + Dx)
                     hist.append(float(np.linalg.norm(r)))
                     ok = bool(np.isfinite(hist[-1]))
                     break
@@ -312,12 +331,12 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
             eh = []
             done = False
             for _ in range(opt.max_iter):
-                r = np.asarray(residual(xe), float) - lam_end * f
+                r = np.asarray(residual(xe), float) - lam_end * F(xe)
                 eh.append(float(np.linalg.norm(r)))
                 if done or eh[-1] <= tol(lam_end):
                     done = bool(np.isfinite(eh[-1]))
                     break
-                corr = factor(xe)(r)
+                corr = fac(xe, lam_end)(r)
                 xe = xe - corr
                 done = np.sqrt(wdot(corr, corr)) <= opt.xtol * ds
             if done:
@@ -338,7 +357,7 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
             break
         # the next predictor: the tangent of the last corrector iteration (one
         # factorisation saved per step), or a fresh one after an exact predictor
-        dxf = last_duf if (last_duf is not None and not completed) else factor(x)(f)
+        dxf = last_duf if (last_duf is not None and not completed) else fac(x, lam)(F(x))
         ds = min(opt.ds_max * ds0,
                  ds * float(np.clip(np.sqrt(opt.target_iter / max(iters, 1)), 0.5, 2.0)))
         if opt.dlam_max is not None and abs(Dl) > opt.dlam_max:
