@@ -7,7 +7,11 @@ from pathlib import Path
 
 #: demo grid: 2 x 2 designs spanning the design square (log spacing), on a coarse meridian
 #: mesh (10 shell elements) checking harmonics n = 2..8: small enough for the demo's time
-#: budget; `shellgrip sweep run` uses the solver's default mesh and n = 2..12
+#: budget; `shellgrip sweep run` uses the solver's default mesh and n = 2 ..
+#: max(12, ceil(4 / sqrt(hbar))) (``shellgrip.sweep.cases.screen_harmonics``).  At the
+#: demo's thinnest shells (hbar 0.02) the first bifurcation can have n > 8 (n = 4..13 at
+#: hbar 0.024 in the 16 x 20 sweep), so the demo's onset there can be late; its class is
+#: the same while some n in 3..8 still goes unstable within the stroke
 DEMO_SHAPE = (2, 2)
 DEMO_HBAR = (0.02, 0.08)
 DEMO_TBAR = (0.01, 0.08)
