@@ -133,6 +133,13 @@ def test_classification_of_runs_that_stop():
     energy_stop = "energy grows by 0.00182 J in one step at t = 16.2325 s"
     m = final_metrics(dv, P, eq, ring, opt, energy_stop)
     assert m["regime"] == 0 and "gained energy" in m["regime_name"]
+    # the same Newton stop, but with the film against the shell at the pressure maximum:
+    # contact chatter, not read as a snap (session 4, thick shells at the stroke's end)
+    gap = np.where(np.arange(dv.size) >= 20, -1e-5, 1e-3)
+    m = final_metrics(dv, P, eq, ring, opt, newton_stop, gap=gap)
+    assert m["regime"] == 0 and "in contact" in m["regime_name"]
+    m = final_metrics(dv, P, eq, ring, opt, newton_stop, gap=np.full(dv.size, 1e-3))
+    assert m["regime"] == 1  # no contact: still the unresolved snap
 
 
 def test_cli_entry_rejects_bad_options_before_computing():

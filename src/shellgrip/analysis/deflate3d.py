@@ -523,7 +523,8 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     timings["path_s"] = t_path
     timings["linear_solve_and_other_s"] = t_path - sum(timer.t.values())
     arr = {k: np.array(v) for k, v in rec.items()}
-    metrics = final_metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped)
+    metrics = final_metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped,
+                            gap=arr["gap"])
     elapsed = time.perf_counter() - t_start
     files = dict(writer.files)
     res = Deflation3D(
@@ -577,16 +578,31 @@ def unresolved_snap_drop(P) -> float:
     return float((p[k] - p[k:].min()) / p[k])
 
 
-def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None) -> dict:
-    """Regime metrics of a finished or stopped run (``stopped``: the stop message or None).
+def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None) -> dict:
+    """Regime metrics of a finished or stopped run (``stopped``: the stop message or None;
+    ``gap``: (K,) smallest film-shell gap per reading, m, or None).
 
     A run stopped by the integrator's energy check (:data:`ENERGY_STOP`) stopped in a
     numerical instability -- energy from nothing, not a snap, which only releases strain
     energy -- so its last readings are not physics and no snap is read from them: the
-    regime is 0 (undetermined)."""
+    regime is 0 (undetermined).  Nor is a snap read from a stopped run whose pressure
+    maximum came with the film against the shell (gap <= 0): there the penalty contact
+    chatters (session 4: P swinging by a factor 2 between increments on the default
+    design; two thick-shell designs, (0.094, 0.03) and (0.1, 0.025), were called "snap"
+    from their last readings at dVbar -0.83, at the geometric end of the stroke)."""
     energy_stop = stopped is not None and ENERGY_STOP in stopped
+    in_contact = False
+    if stopped is not None and gap is not None and len(P):
+        g = np.asarray(gap, float)
+        in_contact = bool(g.size == len(P) and g[int(np.argmax(P))] <= 0)
     m = _metrics(dv, P, eq, eq_ref, options, stopped is not None,
-                 snap_check=options.method == "dynamic" and not energy_stop)
+                 snap_check=options.method == "dynamic" and not energy_stop
+                 and not in_contact)
+    if in_contact and not energy_stop and m["regime"] == 0:
+        reached = float(dv[-1]) if len(dv) else math.nan
+        m["regime_name"] = (f"undetermined (run stopped at dVbar {reached:.3f} in contact, "
+                            f"where the readings chatter; up to there M_DC {m['M_DC']:.3g}, "
+                            f"M_CF {m['M_CF']:.3g})")
     if energy_stop:
         reached = float(dv[-1]) if len(dv) else math.nan
         m["regime_name"] = (f"undetermined (run stopped at dVbar {reached:.3f}: the integrator "
