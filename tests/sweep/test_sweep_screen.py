@@ -185,3 +185,28 @@ def test_map_marks_3d_results_and_stopped_3d_runs(tmp_path):
     assert m["regime_counts"] == {"destructive": 0, "constructive": 2, "film deformation": 1,
                                   "no result": 0}
     assert m["screen_agreement"]["compared"] == 1 and m["screen_agreement"]["agree"] == 0
+
+
+def test_latest_3d_result_of_a_design_supersedes(tmp_path):
+    # a design recomputed in 3D under newer case rules (another key): the map and the
+    # agreement use the row that finished last
+    import time
+
+    from shellgrip.sweep import SweepStore
+    from shellgrip.sweep.definition import Case, SweepSettings, design_spec
+    from shellgrip.sweep.regime_map import map_points
+    from shellgrip.sweep.screen import screen_agreement
+
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        for settings, reg in ((SweepSettings(solver="axisym"), 3),
+                              (SweepSettings(solver="shell", mesh=16), 1),
+                              (SweepSettings(solver="shell", mesh=20), 3)):
+            c = Case(design_spec(0.1, 0.025), settings)
+            st.add_cases([c])
+            st.record_result(c.key, {"key": c.key, "status": "done", "metrics": {
+                "regime": reg, "certainty": 1.0, "uncertain": 0}}, attempts=1)
+            time.sleep(0.01)
+        (p,) = map_points(st)
+        agr = screen_agreement(st)
+    assert (p.solver, p.regime) == ("shell", 3)
+    assert (agr["compared"], agr["agree"]) == (1, 1)

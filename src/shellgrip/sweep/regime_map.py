@@ -1,7 +1,8 @@
 """The regime map of a sweep store (SPEC section 5's deliverable).
 
 For each design the map uses its best available result: a 3D (``shell``) result if the
-store has one, else the axisymmetric screen, else a custom solver's.  It draws
+store has one, else the axisymmetric screen, else a custom solver's; among results of
+the same kind, the latest finished (a case rerun under newer case rules supersedes).  It draws
 
 * the regime of each design in colour (1 destructive red, 2 constructive green, 3 film
   deformation blue; failed or missing designs as grey crosses),
@@ -56,7 +57,10 @@ def map_points(store: SweepStore) -> list[MapPoint]:
         if r["hbar"] is None or r["tbar"] is None:
             continue
         key = (round(r["hbar"], 12), round(r["tbar"], 12))
-        rank = (0 if r["status"] == "done" else 1, SOLVER_RANK.get(r["solver"], 2))
+        # done before not done, 3D before the screen, then the latest finished (a case
+        # recomputed under newer case rules, CASE_VERSIONS, supersedes the older row)
+        rank = (0 if r["status"] == "done" else 1, SOLVER_RANK.get(r["solver"], 2),
+                -(r["finished_at"] or 0.0))
         if key not in best or rank < best[key][0]:
             best[key] = (rank, r)
     pts = []

@@ -229,7 +229,8 @@ def screen_agreement(store, keys_random=None) -> dict:
     for r in store.rows(solver="axisym"):
         if r["status"] == "done" and r["regime"] is not None and r["hbar"] is not None:
             screen[_design_key(r)] = r
-    for r in store.rows(solver="shell"):
+    # the latest finished 3D row of a design counts (a rerun under newer case rules)
+    for r in sorted(store.rows(solver="shell"), key=lambda r: r["finished_at"] or 0.0):
         if r["status"] in ("done", "failed") and r["hbar"] is not None:
             shell[_design_key(r)] = r
     if keys_random is None:
