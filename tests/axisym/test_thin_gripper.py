@@ -68,8 +68,10 @@ def test_shift_invert_matches_dense_qz_where_the_direct_iteration_is_slow(load):
             ref = np.sort(1.0 / w[w > 0])[:2]
         else:  # dense QZ (it is good to ~5e-7 here: round-off in the ill-conditioned A)
             ref, _ = lowest_positive_eigenvalues(A, B, 2, dense=True)
-        tol = 1e-8 if load == "dead" else 1e-6  # the lowest; the second to 1e-6 (ARPACK's
-        # tolerance is relative to the largest Ritz value of the inverted operator)
+        # the lowest; the second to 1e-6 (ARPACK's tolerance is relative to the largest
+        # Ritz value of the inverted operator; its random start vector moves the dead-load
+        # n = 1 value by up to 2e-8 between runs: 1.7e-8 seen in a clean-clone CI run)
+        tol = 1e-7 if load == "dead" else 1e-6
         mu, _ = _shift_invert_largest(A, B, 2, None)
         auto, _ = lowest_positive_eigenvalues(A, B, 2)
         for lam in (np.sort(1.0 / mu.real), auto):
