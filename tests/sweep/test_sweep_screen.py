@@ -210,3 +210,13 @@ def test_latest_3d_result_of_a_design_supersedes(tmp_path):
         agr = screen_agreement(st)
     assert (p.solver, p.regime) == ("shell", 3)
     assert (agr["compared"], agr["agree"]) == (1, 1)
+    # a later 3D rerun that stopped unclassified leaves the screen's class on the map
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        c = Case(design_spec(0.1, 0.025), SweepSettings(solver="shell", mesh=24))
+        st.add_cases([c])
+        st.record_result(c.key, {"key": c.key, "status": "failed", "error": "stopped"},
+                         attempts=1)
+        (p,) = map_points(st)
+        agr = screen_agreement(st)
+    assert (p.solver, p.regime) == ("axisym", 3)
+    assert (agr["compared"], agr["undetermined"]) == (0, 1)

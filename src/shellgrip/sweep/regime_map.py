@@ -51,18 +51,22 @@ class MapPoint:
 
 
 def map_points(store: SweepStore) -> list[MapPoint]:
-    """The best available result per design (see the module docstring)."""
-    best: dict = {}
+    """The best available result per design (see the module docstring): per design and
+    solver the row that finished last (a rerun under newer case rules supersedes, also
+    when it stopped where the older one classified), then a finished result before none,
+    3D before the screen."""
+    latest: dict = {}
     for r in store.rows():
         if r["hbar"] is None or r["tbar"] is None:
             continue
-        key = (round(r["hbar"], 12), round(r["tbar"], 12))
-        # done before not done, 3D before the screen, then the latest finished (a case
-        # recomputed under newer case rules, CASE_VERSIONS, supersedes the older row)
-        rank = (0 if r["status"] == "done" else 1, SOLVER_RANK.get(r["solver"], 2),
-                -(r["finished_at"] or 0.0))
-        if key not in best or rank < best[key][0]:
-            best[key] = (rank, r)
+        k = (round(r["hbar"], 12), round(r["tbar"], 12), r["solver"])
+        if k not in latest or (r["finished_at"] or 0.0) >= (latest[k]["finished_at"] or 0.0):
+            latest[k] = r
+    best: dict = {}
+    for (h, t, solver), r in latest.items():
+        rank = (0 if r["status"] == "done" else 1, SOLVER_RANK.get(solver, 2))
+        if (h, t) not in best or rank < best[(h, t)][0]:
+            best[(h, t)] = (rank, r)
     pts = []
     for (h, t), (_, r) in sorted(best.items()):
         done = r["status"] == "done" and r["regime"] is not None
@@ -162,9 +166,11 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
         if not pts:
             raise ValueError(f"sweep store {store_path} has no cases to map")
         # 3D runs that stopped unclassified: the map shows the screen's class there
-        stopped3d = sorted({(round(r["hbar"], 12), round(r["tbar"], 12))
-                            for r in store.rows(status="failed", solver="shell")
-                            if r["hbar"] is not None})
+        last3d: dict = {}
+        for r in sorted(store.rows(solver="shell"), key=lambda r: r["finished_at"] or 0.0):
+            if r["hbar"] is not None and r["status"] in ("done", "failed"):
+                last3d[(round(r["hbar"], 12), round(r["tbar"], 12))] = r["status"]
+        stopped3d = sorted(k for k, v in last3d.items() if v == "failed")
         agreement = screen_agreement(store)
         examples = {}
         for reg in (1, 2, 3):
