@@ -703,16 +703,22 @@ def gent_balloon_case(level: int = 3, t_over_R: float = 0.01, stretches=None,
     if abs(bp.Jm - 37.54) > 1e-9:
         raise ValueError(f"the reference extrema are for Jm = 37.54, got {bp.Jm}")
     dt = time.perf_counter() - t0
+    txt = f"icosphere level {level}, t/R = {t_over_R:g}, {len(bp.stretch)} volume steps"
+    return _balloon_extrema_rows("volume ctrl", bp, txt, tolerance, dt)
+
+
+def _balloon_extrema_rows(kind: str, bp, txt: str, tolerance: float, dt: float
+                          ) -> list[BenchmarkResult]:
+    """The two #4 rows (pressure maximum and minimum, a parabola through the samples
+    around each) of a balloon path ``bp`` (stretch, normalized, n_nodes, ndof)."""
     lmax, pmax = _extremum(bp.stretch, bp.normalized, "max")
     lmin, pmin = _extremum(bp.stretch, bp.normalized, "min")
-    txt = (f"icosphere level {level}, t/R = {t_over_R:g}, {len(bp.stretch)} volume steps; "
-           f"extremum at lambda = ")
     return [
-        BenchmarkResult("#4 Gent balloon (volume ctrl), max pR/(Gt)",
-                        GENT_BALLOON_MAX[1], pmax, tolerance, txt + f"{lmax:.4f} (1.4282)",
+        BenchmarkResult(f"#4 Gent balloon ({kind}), max pR/(Gt)", GENT_BALLOON_MAX[1], pmax,
+                        tolerance, f"{txt}; extremum at lambda = {lmax:.4f} (1.4282)",
                         bp.n_nodes, bp.ndof, dt),
-        BenchmarkResult("#4 Gent balloon (volume ctrl), min pR/(Gt)",
-                        GENT_BALLOON_MIN[1], pmin, tolerance, txt + f"{lmin:.4f} (2.5839)",
+        BenchmarkResult(f"#4 Gent balloon ({kind}), min pR/(Gt)", GENT_BALLOON_MIN[1], pmin,
+                        tolerance, f"{txt}; extremum at lambda = {lmin:.4f} (2.5839)",
                         bp.n_nodes, bp.ndof, dt),
     ]
 
@@ -827,15 +833,6 @@ def gent_balloon_pressure_case(level: int = 2, t_over_R: float = 0.01,
     dt = time.perf_counter() - t0
     if not bp.completed:
         raise ValueError(f"Gent balloon (pressure, arc length) stopped: {bp.message}")
-    lmax, pmax = _extremum(bp.stretch, bp.normalized, "max")
-    lmin, pmin = _extremum(bp.stretch, bp.normalized, "min")
     txt = (f"icosphere level {level}, t/R = {t_over_R:g}, {len(bp.stretch) - 1} arc-length "
-           f"steps; extremum at lambda = ")
-    return [
-        BenchmarkResult("#4 Gent balloon (follower p, arc length), max pR/(Gt)",
-                        GENT_BALLOON_MAX[1], pmax, tolerance, txt + f"{lmax:.4f} (1.4282)",
-                        bp.n_nodes, bp.ndof, dt),
-        BenchmarkResult("#4 Gent balloon (follower p, arc length), min pR/(Gt)",
-                        GENT_BALLOON_MIN[1], pmin, tolerance, txt + f"{lmin:.4f} (2.5839)",
-                        bp.n_nodes, bp.ndof, dt),
-    ]
+           f"steps")
+    return _balloon_extrema_rows("follower p, arc length", bp, txt, tolerance, dt)
