@@ -536,6 +536,24 @@ class BalloonPath:
     ndof: int
 
 
+def _balloon_model(level: int, t: float, material, R: float):
+    """The closed icosphere shell of the Gent balloon cases: (mesh, model, V0, A0, ps).
+
+    Six displacement components are held (the on-axis vertices move along their axis
+    only, reaction-free by the mesh's mirror symmetry); V0, A0: enclosed volume and area
+    of the flat-faced surface; ps = G t / R_eff with R_eff = 3 V0 / A0, the pressure
+    scale (it also keeps the bordered matrix of volume control balanced)."""
+    from shellgrip.shell.cavity import enclosed_volume
+
+    mesh = icosphere_mesh(R, level)
+    s = mesh.node_sets
+    sup = Supports(fixed=((s["x"], (1, 2)), (s["y"], (0, 2)), (s["z"], (0, 1))))
+    model = ShellModel(mesh, material, t, sup)
+    V0 = enclosed_volume(mesh.points, mesh.triangles)
+    A0 = float(mesh.triangle_areas().sum())
+    return mesh, model, V0, A0, float(material.G) * t / (3.0 * V0 / A0)
+
+
 def gent_balloon_path(level: int = 3, t_over_R: float = 0.01, stretches=None,
                       material=None, R: float = 0.01, rtol: float = 1e-9,
                       max_iter: int = 25, log=None, states_out: list | None = None,
@@ -578,17 +596,10 @@ def gent_balloon_path(level: int = 3, t_over_R: float = 0.01, stretches=None,
     if np.any(np.diff(stretches) <= 0) or stretches[0] <= 1.0:
         raise ValueError("stretches must increase from above 1")
     t = t_over_R * R
-    mesh = icosphere_mesh(R, level)
-    s = mesh.node_sets
-    sup = Supports(fixed=((s["x"], (1, 2)), (s["y"], (0, 2)), (s["z"], (0, 1))))
-    model = ShellModel(mesh, material, t, sup)
+    mesh, model, V0, A0, ps = _balloon_model(level, t, material, R)
     tri, X = mesh.triangles, mesh.points
     nP, free = mesh.n_points, model.free
-    V0 = enclosed_volume(X, tri)
-    A0 = float(mesh.triangle_areas().sum())
-    Reff = 3.0 * V0 / A0
     G = float(material.G)
-    ps = G * t / Reff  # pressure scale: keeps the bordered matrix balanced
     zeros_e = sp.csr_matrix((model.n_edges, model.n_edges))
 
     def gv_free(x):
@@ -769,16 +780,9 @@ def gent_balloon_pressure_path(level: int = 2, t_over_R: float = 0.01,
     material = ECOFLEX_00_30 if material is None else material
     if not stretch_end > 1.0:
         raise ValueError(f"stretch_end must be > 1, got {stretch_end}")
-    t = t_over_R * R
-    mesh = icosphere_mesh(R, level)
-    s = mesh.node_sets
-    sup = Supports(fixed=((s["x"], (1, 2)), (s["y"], (0, 2)), (s["z"], (0, 1))))
-    model = ShellModel(mesh, material, t, sup)
+    mesh, model, V0, _, ps = _balloon_model(level, t_over_R * R, material, R)
     tri, X = mesh.triangles, mesh.points
     nP, free = mesh.n_points, model.free
-    V0 = enclosed_volume(X, tri)
-    Reff = 3.0 * V0 / float(mesh.triangle_areas().sum())
-    ps = float(material.G) * t / Reff
     zeros_e = sp.csr_matrix((model.n_edges, model.n_edges))
 
     def points(x):
