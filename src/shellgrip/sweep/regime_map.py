@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shellgrip.analysis.regimes import REGIME_NAMES
-from shellgrip.sweep.store import SweepStore
+from shellgrip.sweep.store import SweepStore, latest_per_design
 
 REGIME_COLOURS = {1: "#d62728", 2: "#2ca02c", 3: "#1f77b4"}
 
@@ -55,15 +55,8 @@ def map_points(store: SweepStore) -> list[MapPoint]:
     solver the row that finished last (a rerun under newer case rules supersedes, also
     when it stopped where the older one classified), then a finished result before none,
     3D before the screen."""
-    latest: dict = {}
-    for r in store.rows():
-        if r["hbar"] is None or r["tbar"] is None:
-            continue
-        k = (round(r["hbar"], 12), round(r["tbar"], 12), r["solver"])
-        if k not in latest or (r["finished_at"] or 0.0) >= (latest[k]["finished_at"] or 0.0):
-            latest[k] = r
     best: dict = {}
-    for (h, t, solver), r in latest.items():
+    for (h, t, solver), r in latest_per_design(store.rows()).items():
         rank = (0 if r["status"] == "done" else 1, SOLVER_RANK.get(solver, 2))
         if (h, t) not in best or rank < best[(h, t)][0]:
             best[(h, t)] = (rank, r)
@@ -166,11 +159,9 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
         if not pts:
             raise ValueError(f"sweep store {store_path} has no cases to map")
         # 3D runs that stopped unclassified: the map shows the screen's class there
-        last3d: dict = {}
-        for r in sorted(store.rows(solver="shell"), key=lambda r: r["finished_at"] or 0.0):
-            if r["hbar"] is not None and r["status"] in ("done", "failed"):
-                last3d[(round(r["hbar"], 12), round(r["tbar"], 12))] = r["status"]
-        stopped3d = sorted(k for k, v in last3d.items() if v == "failed")
+        last3d = latest_per_design(store.rows(solver="shell"), ("done", "failed"))
+        stopped3d = sorted((h, t) for (h, t, _), r in last3d.items()
+                           if r["status"] == "failed")
         agreement = screen_agreement(store)
         examples = {}
         for reg in (1, 2, 3):

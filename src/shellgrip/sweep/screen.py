@@ -230,9 +230,11 @@ def screen_agreement(store, keys_random=None) -> dict:
         if r["status"] == "done" and r["regime"] is not None and r["hbar"] is not None:
             screen[_design_key(r)] = r
     # the latest finished 3D row of a design counts (a rerun under newer case rules)
-    for r in sorted(store.rows(solver="shell"), key=lambda r: r["finished_at"] or 0.0):
-        if r["status"] in ("done", "failed") and r["hbar"] is not None:
-            shell[_design_key(r)] = r
+    from shellgrip.sweep.store import latest_per_design
+
+    for (h, t, _), r in latest_per_design(store.rows(solver="shell"),
+                                          ("done", "failed")).items():
+        shell[(h, t)] = r
     if keys_random is None:
         meta = store.get_meta(CHECK_META) or {}
         keys_random = meta.get("designs")

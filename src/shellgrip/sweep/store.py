@@ -342,6 +342,23 @@ class SweepStore:
         return len(rows)
 
 
+def latest_per_design(rows, statuses=None) -> dict:
+    """{(hbar, tbar, solver): row}: per design (coordinates rounded to 12 digits) and
+    solver the row that finished last -- a case rerun under newer case rules supersedes
+    the older one.  ``statuses``: only rows with one of these statuses (None: all; rows
+    not finished count as finished at time 0)."""
+    out: dict = {}
+    for r in rows:
+        if r["hbar"] is None or r["tbar"] is None:
+            continue
+        if statuses is not None and r["status"] not in statuses:
+            continue
+        k = (round(r["hbar"], 12), round(r["tbar"], 12), r["solver"])
+        if k not in out or (r["finished_at"] or 0.0) >= (out[k]["finished_at"] or 0.0):
+            out[k] = r
+    return out
+
+
 def _as_float(v):
     try:
         return float(v)
