@@ -98,7 +98,8 @@ def test_options_validation():
         DynamicsOptions(dt_min=1.0, dt_initial=0.1)
 
 
-def _bouncing_ball(energy_tol, dt_min=1e-7, energy_excess="stop"):
+def _bouncing_ball(energy_tol, dt_min=1e-7, energy_excess="stop", beta=0.0,
+                   damping_tangent="current"):
     # a 1 kg ball dropped from 10 mm onto a stiff one-sided spring (a penalty contact):
     # exactly, no energy is lost or gained, so it returns to 10 mm after each bounce
     m, g, kc, h0 = 1.0, 9.81, 1e6, 0.01
@@ -110,8 +111,8 @@ def _bouncing_ball(energy_tol, dt_min=1e-7, energy_excess="stop"):
                           energy=lambda u: 0.5 * kc * min(u[0], 0.0) ** 2,
                           external=lambda t: np.array([-m * g]))
     o = DynamicsOptions(t_end=0.5, dt_initial=0.005, dt_min=dt_min, dt_max=0.005, alpha=0.0,
-                        rayleigh_beta=0.0, rtol=1e-12, atol=1e-12, energy_tol=energy_tol,
-                        energy_excess=energy_excess)
+                        rayleigh_beta=beta, rtol=1e-12, atol=1e-12, energy_tol=energy_tol,
+                        energy_excess=energy_excess, damping_tangent=damping_tangent)
     r = integrate(sys_, np.array([h0]), o)
     u = np.array([x[0] for x in r.u])
     # mechanical energy incl. gravity's potential, relative to the initial m g h0
@@ -144,6 +145,19 @@ def test_energy_projection_at_dt_min_balances_the_gaining_steps():
     assert r.energy_projections > 0 and r.energy_removed > 0
     assert E.max() <= 1.0 + 1e-3 * len(E)
     assert E[-1] + r.energy_removed / (9.81 * 0.01) <= 1.0 + 1e-3 * len(E)
+
+
+def test_frozen_damping_counts_only_the_damping_it_applied():
+    # with the damping tangent frozen at the step start, the contact's stiffness is not in
+    # the damping of the step in which the ball reaches the spring; the energy log must
+    # count the dissipation that was applied (counting beta K_1 v^2 there adds a large
+    # spurious term, which the energy check would take for a gain).  Balance: mechanical
+    # energy + dissipated = the start, to the check's tolerance
+    r, E = _bouncing_ball(1e-3, dt_min=1e-5, beta=1e-3, damping_tangent="step_start")
+    assert r.t[-1] == pytest.approx(0.5)
+    D = np.array(r.dissipated) / (9.81 * 0.01)
+    assert D[-1] > 0.05  # the contact is damped while it is closed
+    assert np.all(E + D <= 1.0 + 1e-3 * np.arange(1, len(E) + 1))
 
 
 def test_energy_check_leaves_a_smooth_oscillator_alone():

@@ -302,7 +302,11 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 raise DynamicsError(res.stopped, res)
             dt = max(o.dt_min, dt * o.cut)
             continue
-        d_step = float(v1 @ (o.rayleigh_beta * (K1 @ v1))) * dt
+        # the work of the damping forces the step actually applied, by the trapezoid rule
+        # like the external work below (with a frozen tangent, a contact that closes within
+        # the step is in K1 but was not damped: counting beta v1 K1 v1 dt there reported
+        # a spurious energy gain)
+        d_step = 0.5 * float((damping_n + damp1) @ (u1 - u))
         # work of the external and constraint forces over the step (trapezoid rule)
         du_step = u1 - u
         fw_n = fe_n + (lam * dg_n if dg_n is not None else 0.0)
@@ -324,7 +328,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                     # scale v1 so the step balances: kinetic energy kin1 - excess
                     v1 = v1 * math.sqrt((kin1 - excess) / kin1)
                     damp1 = o.rayleigh_beta * ((K_n if frozen_damping else K1) @ v1)
-                    d_new = float(v1 @ (o.rayleigh_beta * (K1 @ v1))) * dt
+                    d_new = 0.5 * float((damping_n + damp1) @ (u1 - u))
                     removed_step = kin1 - 0.5 * float(v1 @ (m * v1))
                     res.energy_projections += 1
                     res.energy_removed += removed_step
