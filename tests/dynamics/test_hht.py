@@ -78,6 +78,29 @@ def test_constrained_pair_follows_prescribed_motion():
     assert res.t[-1] == pytest.approx(5.0)
 
 
+def test_work_log_of_a_rigid_pendulum_is_gravity_alone():
+    # a mass on a massless rod of length L (constraint |x|^2 / L^2 - 1 = 0), released
+    # horizontally: the rod's tension swings from 0 to 3 m g and does no work, so the
+    # integrator's work log must be gravity's m g (y_0 - y) at every step.  The trapezoid
+    # of the constraint force lam dg . du made up a work of order dlam ddg . du / 4 per step.
+    m, g0, L = 0.1, 9.81, 0.2
+
+    def constraint(u, t):
+        return (float(u @ u) / L**2 - 1.0, 2.0 * u / L**2, 2.0 * np.eye(2) / L**2)
+
+    sys_ = DynamicsSystem(mass=np.array([m, m]),
+                          internal=lambda u: (np.zeros(2), np.zeros((2, 2))),
+                          energy=lambda u: 0.0, external=lambda t: np.array([0.0, -m * g0]),
+                          constraint=constraint)
+    opts = DynamicsOptions(t_end=0.5, dt_initial=0.01, dt_min=0.01, dt_max=0.01, alpha=-0.05,
+                           rayleigh_beta=0.0, grow=1.0, rtol=1e-12, atol=1e-14)
+    res = integrate(sys_, np.array([L, 0.0]), opts)
+    y = np.array([u[1] for u in res.u])
+    assert y.min() < -0.9 * L  # it swung through the bottom
+    assert np.max(np.abs(np.array(res.lam))) > 0  # with a tension that varies
+    np.testing.assert_allclose(res.work, -m * g0 * y, rtol=0, atol=1e-9 * m * g0 * L)
+
+
 def test_failure_keeps_accepted_steps():
     # a force that becomes NaN after u > 1: the integrator stops with a clear message
     def internal(u):

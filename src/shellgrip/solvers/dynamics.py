@@ -309,9 +309,15 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         d_step = 0.5 * float((damping_n + damp1) @ (u1 - u))
         # work of the external and constraint forces over the step (trapezoid rule)
         du_step = u1 - u
-        fw_n = fe_n + (lam * dg_n if dg_n is not None else 0.0)
-        fw_1 = fe1 + (lam1 * dg1 if dg1 is not None else 0.0)
-        w_step = float(0.5 * np.dot(np.broadcast_to(fw_n + fw_1, du_step.shape), du_step))
+        w_step = float(0.5 * np.dot(np.broadcast_to(fe_n + fe1, du_step.shape), du_step))
+        if system.constraint is not None:
+            # the constraint force lam dg along the step: the integral of dg . du is
+            # g(u1, t1) - g(u_n, t1) exactly (for g = G(u) - c(t)); only lam is taken by the
+            # trapezoid.  (The trapezoid of lam dg . du adds (lam1 - lam_n)(dg1 - dg_n) . du
+            # / 4, which where the multiplier swings -- contact chatter at constant volume --
+            # fed a spurious work into the balance and hid real energy growth.)
+            g_n1 = float(system.constraint(u, t1)[0])
+            w_step += 0.5 * (lam + lam1) * (float(g1) - g_n1)
         U_1 = potential(u1)
         projected = False
         if energy_check:
