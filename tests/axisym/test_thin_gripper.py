@@ -79,15 +79,43 @@ def test_shift_invert_matches_dense_qz_where_the_direct_iteration_is_slow(load):
             assert np.allclose(lam, ref, rtol=1e-6), n
 
 
-def test_volume_control_falls_back_to_arc_length_where_it_stalls():
-    # a thin shell under a thick film (hbar 0.005, tbar 0.1): volume control does not
-    # converge even for the first 2e-5 of the stroke (nearly singular tangent at rest);
-    # arc length in (q, P) goes on from the last converged point
+def test_volume_control_starts_from_rest_under_a_thick_film():
+    # a thin shell under a thick film (hbar 0.005, tbar 0.1): at the flat rest state the
+    # film has no membrane tension and the first Newton iterate overshoots (residual x 600)
+    # before converging quadratically; the residual-decrease line search used to block it
+    # (volume control then stalled even at 2e-5 of the stroke).  Second method: arc length
+    # in (q, P) reaches the same equilibrium at the end of the stroke
     design = GripperDesign.from_normalized(hbar=0.005, tbar=0.1)
+    vol = gripper_deflation(design, DeflationOptions(to=0.01, check_bifurcation=False))
+    assert vol["completed"] and vol["method"] == "volume"
+    assert len(vol["dVbar"]) <= 4  # no cut-backs: the first step of 0.01 converges
+    arc = gripper_deflation(design, DeflationOptions(to=0.01, check_bifurcation=False,
+                                                     method="arclength"))
+    assert arc["completed"] and arc["dVbar"][-1] == pytest.approx(-0.01, abs=1e-10)
+    assert vol["P_Pa"][-1] == pytest.approx(arc["P_Pa"][-1], rel=1e-6)
+
+
+def test_volume_control_falls_back_to_arc_length_where_it_stalls(monkeypatch):
+    # a stall is simulated: Newton at prescribed volume fails between 0.4 % and 0.8 % of
+    # the stroke; arc length in (q, P) goes on from the last converged point, and its last
+    # point is corrected onto the end of the stroke (where volume control works again)
+    from shellgrip.axisym import deflation as mod
+    from shellgrip.solvers.newton import NewtonResult
+
+    design = GripperDesign.from_normalized(hbar=0.02, tbar=0.05)
+    solve_at = mod.GripperPath.solve_at
+
+    def stalling(self, y_guess, target):
+        if 0.004 < target < 0.008:
+            return NewtonResult(y_guess, False, 14, (1.0,), "no convergence in 14 iterations")
+        return solve_at(self, y_guess, target)
+
+    monkeypatch.setattr(mod.GripperPath, "solve_at", stalling)
     no_fallback = gripper_deflation(design, DeflationOptions(
-        to=0.01, check_bifurcation=False, arclength_fallback=False))
+        to=0.01, step=0.002, check_bifurcation=False, arclength_fallback=False))
     assert not no_fallback["completed"] and no_fallback["message"].startswith("no convergence")
-    r = gripper_deflation(design, DeflationOptions(to=0.01, check_bifurcation=False))
+    r = gripper_deflation(design, DeflationOptions(to=0.01, step=0.002,
+                                                   check_bifurcation=False))
     assert r["completed"] and r["method"] == "volume+arclength"
     assert r["dVbar"][-1] == pytest.approx(-0.01, abs=1e-10)
     assert np.all(np.diff(r["dVbar"]) < 0) and np.all(r["P_Pa"][1:] > 0)

@@ -42,6 +42,7 @@ Checks past ``contact_start`` are reported as computed.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -206,7 +207,18 @@ class GripperPath:
         # shells on fine meshes (5e-9 on the default mesh, 3e-7 at 120 shell elements)
         opt = NewtonOptions(rtol=0.0, atol=self.atol, max_iter=14, line_search=True,
                             max_backtracks=6)
-        return newton(lambda y: self.residual(y, target), self.tangent, y_guess, options=opt)
+        res = newton(lambda y: self.residual(y, target), self.tangent, y_guess, options=opt)
+        if not res.converged and res.message == "line search failed":
+            # the residual-decrease line search blocks steps whose first iterate overshoots
+            # before converging quadratically: from the flat rest state the film has no
+            # membrane tension, and the linear step's residual grows as the step squared
+            # (hbar 0.011, tbar 0.05: 1e-2 -> 6.6 -> 1.3e-2 -> 7e-7 -> 3e-9 without the line
+            # search, where with it the stroke was cut back nine times to 3e-4)
+            plain = newton(lambda y: self.residual(y, target), self.tangent, y_guess,
+                           options=dataclasses.replace(opt, line_search=False))
+            if plain.converged:
+                return plain
+        return res
 
     def unstable_harmonics(self, y, harmonics):
         """Wave numbers whose second variation is not positive definite at state y."""
@@ -473,8 +485,8 @@ def _trace_volume(path, opt, y, target, accept, message):
         else:
             guess = y.copy()
         res = path.solve_at(guess, new_target)
-        if not res.converged:
-            res = path.solve_at(y.copy(), new_target)
+        if not res.converged and target > prev_target:
+            res = path.solve_at(y.copy(), new_target)  # without the secant predictor
         if not res.converged:
             dv *= 0.5
             if dv < opt.step_min:
