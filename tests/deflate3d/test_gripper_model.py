@@ -88,3 +88,36 @@ def test_volume_derivatives_on_free_dofs(model):
     # edge-angle DOFs do not move the surface
     n3 = 3 * model.mesh.n_points
     assert np.all(dV[model.shell.free >= n3] == 0)
+
+
+def test_damping_stiffness_is_the_positive_part_of_the_tangent(model):
+    # at rest every element Hessian is positive semi-definite: K_d = K; in a deflated,
+    # compressed state K has negative element eigenvalues and K_d (each element Hessian's
+    # positive semi-definite part) stays positive semi-definite while differing from K
+    import scipy.linalg as sla
+
+    from shellgrip.shell.model import psd_part
+
+    rng = np.random.default_rng(3)
+    H = rng.standard_normal((5, 6, 6))
+    H = H + np.swapaxes(H, 1, 2)
+    P = psd_part(H)
+    assert np.linalg.eigvalsh(P).min() > -1e-12
+    np.testing.assert_allclose(psd_part(P), P, atol=1e-12)  # a projection
+    np.testing.assert_allclose(P - H, psd_part(-H), atol=1e-12)  # H = H+ - H-
+
+    u0 = np.zeros(model.n_free)
+    f, K, Kd = model.internal(u0, damping=True)
+    np.testing.assert_allclose(Kd.toarray(), K.toarray(), rtol=0,
+                               atol=1e-9 * abs(K).max())
+    # a uniformly shrunk state (every vertex towards the cavity centre by 3 %): compressed
+    x0 = model.mesh.points
+    c = x0.mean(axis=0)
+    d = np.zeros(model.shell.ndof)
+    d[: x0.size] = (-0.03 * (x0 - c)).ravel()
+    u = d[model.shell.free]
+    _, K, Kd = model.internal(u, damping=True)
+    lam_K = sla.eigvalsh(K.toarray())
+    lam_Kd = sla.eigvalsh(Kd.toarray())
+    assert lam_K.min() < -1e-6 * lam_K.max()  # the compressed tangent is indefinite
+    assert lam_Kd.min() > -1e-9 * lam_Kd.max()

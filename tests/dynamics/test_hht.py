@@ -183,6 +183,37 @@ def test_frozen_damping_counts_only_the_damping_it_applied():
     assert np.all(E + D <= 1.0 + 1e-3 * np.arange(1, len(E) + 1))
 
 
+def _double_well(psd: bool):
+    # a mass in the double well U = k (u^2 - a^2)^2 / 4, released from the hump's flank:
+    # K_t = k (3 u^2 - a^2) < 0 for |u| < a / sqrt(3), where damping proportional to K_t
+    # pushes the mass along instead of holding it back
+    m, k, a = 1.0, 4.0e6, 0.01
+
+    def internal(u):
+        f = k * u * (u * u - a * a)
+        K = k * (3 * u * u - a * a)
+        return (f, K, np.maximum(K, 0.0)) if psd else (f, K)
+
+    sys_ = DynamicsSystem(mass=np.array([m]), internal=internal,
+                          energy=lambda u: 0.25 * k * float(u[0] ** 2 - a * a) ** 2)
+    o = DynamicsOptions(t_end=1.0, dt_initial=1e-3, dt_min=1e-3, dt_max=1e-3, alpha=-0.05,
+                        rayleigh_beta=0.01, damping_tangent="step_start", grow=1.0,
+                        rtol=1e-12, atol=1e-14)
+    return integrate(sys_, np.array([0.1 * a]), o)
+
+
+def test_damping_on_an_indefinite_tangent_does_negative_work():
+    # beta K_t: the logged dissipation falls while the mass crosses the hump region;
+    # beta K_d with K_d = max(K_t, 0) (a positive semi-definite damping stiffness) never
+    # does, and the mass settles into a well with less energy than it started with
+    plain = np.diff(_double_well(psd=False).dissipated)
+    assert plain.min() < 0
+    r = _double_well(psd=True)
+    assert np.diff(r.dissipated).min() >= -1e-15
+    E = np.array(r.kinetic) + np.array(r.strain)
+    assert E[-1] < E[0] and abs(r.u[-1][0]) > 0.005
+
+
 def test_energy_check_leaves_a_smooth_oscillator_alone():
     sys_, m, k, _ = oscillator()
     opts = DynamicsOptions(t_end=1.0, dt_initial=0.002, dt_min=0.002, dt_max=0.002, alpha=-0.05,

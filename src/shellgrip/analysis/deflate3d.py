@@ -70,6 +70,14 @@ class Deflate3DOptions:
             at the start of each step, so the Newton matrix is exact; with ``"current"``
             (K_t at the iterate, its u-derivative left out) Newton converged only linearly
             (0.4-0.8 per iteration) in every snap of the design table and failed at dt_min.
+        damping_stiffness: ``"psd"`` (default): the Rayleigh damping is beta K_d, K_d the
+            tangent assembled from the positive semi-definite part of every element and
+            contact-pair Hessian (``GripperModel.internal(damping=True)``), so it always
+            dissipates; ``"tangent"``: beta K_t (sessions 1-4).  After buckling K_t is
+            indefinite and beta K_t did negative work: measured on (hbar 0.0367, tbar
+            0.055) at dVbar -0.80, the "damping" fed 0.19 J into one step (kinetic energy
+            0.02 -> 0.20 J) while the energy check, which counted that work as
+            dissipation, saw the balance hold; the run then failed at dt_min.
         max_iterations: Newton iterations per increment.
         ds_initial, ds_max, ds_min: arc-length steps in |dVbar| units (static).
         dv_step: resampling step of M_DC (dVbar); dc_threshold, cf_threshold: SPEC 0.15, 0.10.
@@ -110,6 +118,7 @@ class Deflate3DOptions:
     rayleigh_beta: float = 0.01
     max_iterations: int = 15
     damping_tangent: str = "step_start"
+    damping_stiffness: str = "psd"
     ds_initial: float = 0.01
     ds_max: float = 0.02
     ds_min: float = 1e-5
@@ -137,6 +146,9 @@ class Deflate3DOptions:
                              f"{self.imperfection!r}")
         if not (self.period > 0):
             raise ValueError(f"period must be > 0 s, got {self.period!r}")
+        if self.damping_stiffness not in ("psd", "tangent"):
+            raise ValueError(f"damping_stiffness must be 'psd' or 'tangent', got "
+                             f"{self.damping_stiffness!r}")
         if self.energy_excess not in ("stop", "project"):
             raise ValueError(f"energy_excess must be 'stop' or 'project', got "
                              f"{self.energy_excess!r}")
@@ -676,7 +688,9 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
         return (V - target(t)) / V0, dV / V0, H / V0
 
     system = DynamicsSystem(mass=model.free_mass(),
-                            internal=timer.wrap("assembly_s", model.internal),
+                            internal=timer.wrap("assembly_s", (
+                                (lambda u: model.internal(u, damping=True))
+                                if o.damping_stiffness == "psd" else model.internal)),
                             energy=timer.wrap("energy_s", model.potential_energy)
                             if o.energy_tol is not None else None,
                             constraint=timer.wrap("volume_s", constraint))

@@ -352,12 +352,16 @@ class PenaltyContact:
         _, e, _, _ = self._evaluate(x, 0)
         return 0.0 if e is None else float(np.sum(e))
 
-    def forces_and_stiffness(self, x: np.ndarray):
-        """(gradient (3 n,) N, Hessian (3 n, 3 n) CSR N/m, summary dict) at ``x`` (n, 3).
+    def forces_and_stiffness(self, x: np.ndarray, psd: bool = False):
+        """(gradient (3 n,) N, Hessian (3 n, 3 n) CSR N/m, summary dict) at ``x`` (n, 3);
+        with ``psd`` a fourth item, the same assembly of each pair's Hessian with its
+        negative eigenvalues set to zero (positive semi-definite: for damping).
 
         The summary has ``pairs`` (active slaves), ``max_overlap_m`` and ``force_N`` (the
         total normal contact force, sum of k A g)."""
         import scipy.sparse as sp
+
+        from shellgrip.shell.model import psd_part
 
         n3 = 3 * len(x)
         pairs = self.pairs(x)  # once for the gradient and the Hessian
@@ -366,7 +370,8 @@ class PenaltyContact:
                    "max_overlap_m": float(gap0.max()) if len(gap0) else 0.0,
                    "force_N": float(np.sum(w * gap0))}
         if g is None:
-            return np.zeros(n3), sp.csr_matrix((n3, n3)), summary
+            empty = sp.csr_matrix((n3, n3))
+            return (np.zeros(n3), empty, summary) + ((empty,) if psd else ())
         _, H, _, _ = self._evaluate(x, 2, pairs)
         nd = verts.shape[1] * 3
         dofs = (3 * verts[:, :, None] + np.arange(3)).reshape(-1, nd)
@@ -374,7 +379,10 @@ class PenaltyContact:
         rows = np.repeat(dofs, nd, axis=1).ravel()
         cols = np.tile(dofs, (1, nd)).ravel()
         K = sp.csr_matrix((H.ravel(), (rows, cols)), shape=(n3, n3))
-        return grad, K, summary
+        if not psd:
+            return grad, K, summary
+        Kp = sp.csr_matrix((psd_part(H).ravel(), (rows, cols)), shape=(n3, n3))
+        return grad, K, summary, Kp
 
 
 def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float,

@@ -342,18 +342,32 @@ class GripperModel:
         return (enclosed_volume(x, tri), S @ volume_gradient(x, tri),
                 (S @ H @ S.T).tocsr())
 
-    def internal(self, u_free):
+    def internal(self, u_free, damping: bool = False):
         """(f_int (n_free,), K (n_free, n_free) CSR) of the shell at the free DOFs, with
-        the penalty contact forces and stiffness when ``contact`` is set."""
+        the penalty contact forces and stiffness when ``contact`` is set.
+
+        With ``damping`` a third item: the damping stiffness K_d, the same assembly with
+        every element's (and contact pair's) Hessian replaced by its positive
+        semi-definite part (:func:`shellgrip.shell.model.psd_part`), for Rayleigh damping
+        beta K_d that dissipates also where K is indefinite (after buckling)."""
+        from shellgrip.shell.model import psd_part
+
         d = self.full(u_free)
-        f, K = self.shell.gradient(d)[self.shell.free], self.shell.hessian(d)
+        f = self.shell.gradient(d)[self.shell.free]
+        ke = self.shell.element_hessians(d)
+        K = self.shell.assemble_element_matrices(ke)
+        Kd = self.shell.assemble_element_matrices(psd_part(ke)) if damping else None
         if self.contact is not None:
-            gc, Kc, _ = self.contact.forces_and_stiffness(self.shell.deformed_points(d))
+            out = self.contact.forces_and_stiffness(self.shell.deformed_points(d),
+                                                    psd=damping)
+            gc, Kc = out[0], out[1]
             if Kc.nnz:
                 S = self._vertex_selector
                 f = f + S @ gc
                 K = (K + S @ Kc @ S.T).tocsr()
-        return f, K
+                if damping:
+                    Kd = (Kd + S @ out[3] @ S.T).tocsr()
+        return (f, K, Kd) if damping else (f, K)
 
     def contact_state(self, u_free) -> dict:
         """Contact summary at ``u_free``: ``pairs``, ``max_overlap_m``, ``force_N``

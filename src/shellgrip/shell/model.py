@@ -23,6 +23,17 @@ CHUNK = 2048
 SMALL_CHUNK = 512
 
 
+def psd_part(H: np.ndarray) -> np.ndarray:
+    """Positive semi-definite part of symmetric matrices H (..., k, k): the negative
+    eigenvalues set to zero (V max(w, 0) V^T).  Assembled from element matrices it gives a
+    positive semi-definite global matrix: a stiffness-proportional damping built on it
+    always dissipates, where one built on an indefinite tangent (compressive initial
+    stress after buckling) does negative work on the unstable directions."""
+    H = 0.5 * (H + np.swapaxes(H, -1, -2))
+    w, V = np.linalg.eigh(H)
+    return np.einsum("...ik,...k,...jk->...ij", V, np.maximum(w, 0.0), V)
+
+
 def chunk_plan(m: int) -> list[tuple[int, int]]:
     """(start, size) of the element chunks: full :data:`CHUNK` chunks, then the rest in
     :data:`SMALL_CHUNK` chunks (the last one padded), so only two shapes compile and no

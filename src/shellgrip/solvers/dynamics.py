@@ -11,7 +11,8 @@ accurate, unconditionally stable for linear problems, with numerical dissipation
 high frequencies controlled by ``alpha`` in [-1/3, 0] (alpha = 0 is the trapezoidal rule;
 -0.05 is ABAQUS/Standard's default for transient fidelity, -0.41 its "quasi-static"
 choice).  C = beta K_t(u) is stiffness-proportional Rayleigh damping with the current
-tangent.  The constraint (e.g. a prescribed cavity volume) is enforced exactly at the end
+tangent, or C = beta K_d(u) with a positive semi-definite K_d the system supplies.
+The constraint (e.g. a prescribed cavity volume) is enforced exactly at the end
 of every step; its multiplier ``lam`` is the reaction (the cavity pressure).
 
 The step size adapts between ``dt_min`` and ``dt_max``: it grows after easy steps (few
@@ -106,7 +107,11 @@ class DynamicsSystem:
 
     Attributes:
         mass: (n,) lumped mass (kg).
-        internal: u -> (f_int (n,), K_t (n, n)), internal force (N) and tangent (N/m).
+        internal: u -> (f_int (n,), K_t (n, n)), internal force (N) and tangent (N/m);
+            or (f_int, K_t, K_d) with K_d a positive semi-definite stiffness (N/m) on
+            which the Rayleigh damping C = beta K_d is built instead of K_t.  (A damping
+            proportional to an indefinite tangent -- compressive initial stress after
+            buckling -- does negative work on the unstable directions and feeds them.)
         energy: u -> potential energy (J): strain plus any penalty (contact) energy, for
             the energy log and the energy-balance step check (optional).
         external: t -> f_ext (n,) (N) (optional).
@@ -168,13 +173,15 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     beta_nm = 0.25 * (1.0 - alpha) ** 2
 
     def forces(u, t, lam):
-        f, K = system.internal(u)
+        out = system.internal(u)
+        f, K = out[0], _as_sparse(out[1])
+        C = _as_sparse(out[2]) if len(out) > 2 else K  # the damping stiffness
         fe = system.external(t) if system.external is not None else 0.0
         if system.constraint is not None:
             g, dg, d2g = system.constraint(u, t)
         else:
             g, dg, d2g = 0.0, None, None
-        return f, _as_sparse(K), fe, g, dg, d2g
+        return f, K, C, fe, g, dg, d2g
 
     if restart is not None:
         u = np.array(restart["u"], dtype=float)
@@ -186,11 +193,11 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         v = np.zeros(n) if v0 is None else np.array(v0, dtype=float)
         lam = float(lam0)
         t = 0.0
-    f_n, K_n, fe_n, _, dg_n, _ = forces(u, t, lam)
+    f_n, _, C_n, fe_n, _, dg_n, _ = forces(u, t, lam)
     # the damping force at t_n (with a frozen damping tangent it was formed with the
     # previous step's K, so a restart takes it from the saved state)
     damping_n = (np.array(restart["damping"], dtype=float) if restart is not None
-                 else o.rayleigh_beta * (K_n @ v))
+                 else o.rayleigh_beta * (C_n @ v))
     if restart is None:
         # initial acceleration from equilibrium of the first state
         rhs = fe_n - f_n - damping_n + (lam * dg_n if dg_n is not None else 0.0)
@@ -241,10 +248,10 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         for it in range(1, o.max_iterations + 1):
             a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
             v1 = v + dt * ((1 - gamma) * a + gamma * a1)
-            f1, K1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
+            f1, K1, C1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
             cforce1 = lam1 * dg1 if dg1 is not None else 0.0
             cforce_n = lam * dg_n if dg_n is not None else 0.0
-            Kd = K_n if frozen_damping else K1
+            Kd = C_n if frozen_damping else C1
             damp1 = o.rayleigh_beta * (Kd @ v1)
             r = (m * a1 + (1 + alpha) * (damp1 + f1 - cforce1 - fe1)
                  - alpha * (damping_n + f_n - cforce_n - fe_n))
@@ -290,8 +297,8 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 converged = True
                 a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
                 v1 = v + dt * ((1 - gamma) * a + gamma * a1)
-                f1, K1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
-                damp1 = o.rayleigh_beta * ((K_n if frozen_damping else K1) @ v1)
+                f1, K1, C1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
+                damp1 = o.rayleigh_beta * ((C_n if frozen_damping else C1) @ v1)
                 break
         if not converged:
             if dt <= o.dt_min * (1 + 1e-9):
@@ -333,7 +340,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                         and run_of_projections < o.max_consecutive_projections):
                     # scale v1 so the step balances: kinetic energy kin1 - excess
                     v1 = v1 * math.sqrt((kin1 - excess) / kin1)
-                    damp1 = o.rayleigh_beta * ((K_n if frozen_damping else K1) @ v1)
+                    damp1 = o.rayleigh_beta * ((C_n if frozen_damping else C1) @ v1)
                     d_new = 0.5 * float((damping_n + damp1) @ (u1 - u))
                     removed_step = kin1 - 0.5 * float(v1 @ (m * v1))
                     res.energy_projections += 1
@@ -365,7 +372,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         work += w_step
         U_n = U_1
         u, v, a, lam, t = u1, v1, a1, lam1, t1
-        f_n, K_n, fe_n, dg_n = f1, K1, fe1, dg1
+        f_n, C_n, fe_n, dg_n = f1, C1, fe1, dg1
         damping_n = damp1
         step += 1
         if step % keep_every == 0 or t >= o.t_end - 1e-12:
