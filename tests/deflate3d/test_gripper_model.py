@@ -121,3 +121,9 @@ def test_damping_stiffness_is_the_positive_part_of_the_tangent(model):
     lam_Kd = sla.eigvalsh(Kd.toarray())
     assert lam_K.min() < -1e-6 * lam_K.max()  # the compressed tangent is indefinite
     assert lam_Kd.min() > -1e-9 * lam_Kd.max()
+    # the deferred form assembles the same K_d when asked
+    f2, K2, kd = model.internal(u, damping="deferred")
+    assert callable(kd)
+    np.testing.assert_array_equal(kd().toarray(), Kd.toarray())
+    with pytest.raises(ValueError, match="damping"):
+        model.internal(u, damping="psd")

@@ -107,6 +107,12 @@ def test_contact_derivatives_match_finite_differences():
     gm = contact.forces_and_stiffness(x - eps * dx)[0]
     np.testing.assert_allclose((gp - gm) / (2 * eps), K @ dx.ravel(), rtol=1e-5,
                                atol=1e-8 * np.abs(K @ dx.ravel()).max())
+    # the damping stiffness: positive semi-definite, the same eager or deferred
+    Kp = contact.forces_and_stiffness(x, psd=True)[3]
+    later = contact.forces_and_stiffness(x, psd="deferred")[3]
+    np.testing.assert_array_equal(later().toarray(), Kp.toarray())
+    lam = np.linalg.eigvalsh(Kp.toarray())
+    assert lam.min() > -1e-9 * lam.max()
 
 
 def test_film_stops_at_the_plate():

@@ -202,6 +202,39 @@ def _double_well(psd: bool):
     return integrate(sys_, np.array([0.1 * a]), o)
 
 
+@pytest.mark.parametrize("tangent", ["step_start", "current"])
+def test_deferred_damping_stiffness_gives_the_same_run(tangent):
+    # K_d passed as a zero-argument callable: the same trajectory as the matrix itself,
+    # and with a frozen (step_start) damping it is evaluated once per accepted step (plus
+    # the initial state) instead of at every Newton iteration
+    m, k, a = 1.0, 4.0e6, 0.01
+    calls = {"n": 0}
+
+    def internal(u, deferred):
+        f = k * u * (u * u - a * a)
+        K = k * (3 * u * u - a * a)
+
+        def kd():
+            calls["n"] += 1
+            return np.maximum(K, 0.0)
+
+        return (f, K, kd) if deferred else (f, K, np.maximum(K, 0.0))
+
+    o = DynamicsOptions(t_end=0.05, dt_initial=1e-3, dt_min=1e-3, dt_max=1e-3, alpha=-0.05,
+                        rayleigh_beta=0.01, damping_tangent=tangent, grow=1.0,
+                        rtol=1e-12, atol=1e-14)
+    runs = [integrate(DynamicsSystem(mass=np.array([m]),
+                                     internal=lambda u, dfr=dfr: internal(u, dfr)),
+                      np.array([0.1 * a]), o) for dfr in (False, True)]
+    np.testing.assert_array_equal(np.ravel(runs[0].u), np.ravel(runs[1].u))
+    np.testing.assert_array_equal(runs[0].dissipated, runs[1].dissipated)
+    steps, iterations = len(runs[1].t) - 1, int(np.sum(runs[1].iterations))
+    if tangent == "step_start":
+        assert calls["n"] == steps + 1 < iterations
+    else:
+        assert calls["n"] >= iterations
+
+
 def test_damping_on_an_indefinite_tangent_does_negative_work():
     # beta K_t: the logged dissipation falls while the mass crosses the hump region;
     # beta K_d with K_d = max(K_t, 0) (a positive semi-definite damping stiffness) never

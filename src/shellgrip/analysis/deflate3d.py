@@ -687,10 +687,15 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
         V, dV, H = model.volume_derivatives(u)
         return (V - target(t)) / V0, dV / V0, H / V0
 
+    def internal_psd(u):
+        # K_d assembled only when the integrator asks for it (once per accepted step)
+        f, K, damping_stiffness = model.internal(u, damping="deferred")
+        return f, K, timer.wrap("assembly_s", damping_stiffness)
+
     system = DynamicsSystem(mass=model.free_mass(),
                             internal=timer.wrap("assembly_s", (
-                                (lambda u: model.internal(u, damping=True))
-                                if o.damping_stiffness == "psd" else model.internal)),
+                                internal_psd if o.damping_stiffness == "psd"
+                                else model.internal)),
                             energy=timer.wrap("energy_s", model.potential_energy)
                             if o.energy_tol is not None else None,
                             constraint=timer.wrap("volume_s", constraint))
@@ -964,7 +969,7 @@ def plot_shape(res: Deflation3D, path, title: str | None = None) -> None:
 
 
 #: the demo's mesh: coarse (stated in its output), chosen to fit the demo's time budget
-DEMO_MESH = GripperMesh(16, 4, 3)
+DEMO_MESH = GripperMesh.from_level(16)
 
 
 def demo_step(out: Path) -> dict:
@@ -974,9 +979,9 @@ def demo_step(out: Path) -> dict:
     folder = Path(out) / "deflate3d"
     from shellgrip.design import GripperDesign
 
-    # arc-length statics with long steps: the 20 s implicit-dynamics run needs >= 100
-    # increments, several minutes on this mesh on a shared 2-core machine
-    opt = Deflate3DOptions(mesh=DEMO_MESH, method="static", ds_initial=0.02, ds_max=0.04)
+    # SPEC section 4's implicit dynamics over the whole stroke (about 120 increments, 1-2
+    # minutes on 2 cores since the damping is built on the positive part of the tangent)
+    opt = Deflate3DOptions(mesh=DEMO_MESH)
     res = deflate3d(GripperDesign(), opt, out=folder, progress=False)
     png = folder / "deformed_shape.png"
     plot_shape(res, png)

@@ -352,10 +352,11 @@ class PenaltyContact:
         _, e, _, _ = self._evaluate(x, 0)
         return 0.0 if e is None else float(np.sum(e))
 
-    def forces_and_stiffness(self, x: np.ndarray, psd: bool = False):
+    def forces_and_stiffness(self, x: np.ndarray, psd: bool | str = False):
         """(gradient (3 n,) N, Hessian (3 n, 3 n) CSR N/m, summary dict) at ``x`` (n, 3);
         with ``psd`` a fourth item, the same assembly of each pair's Hessian with its
-        negative eigenvalues set to zero (positive semi-definite: for damping).
+        negative eigenvalues set to zero (positive semi-definite: for damping); with
+        ``psd="deferred"`` a zero-argument function that assembles it when called.
 
         The summary has ``pairs`` (active slaves), ``max_overlap_m`` and ``force_N`` (the
         total normal contact force, sum of k A g)."""
@@ -371,7 +372,8 @@ class PenaltyContact:
                    "force_N": float(np.sum(w * gap0))}
         if g is None:
             empty = sp.csr_matrix((n3, n3))
-            return (np.zeros(n3), empty, summary) + ((empty,) if psd else ())
+            kp = (lambda: empty) if psd == "deferred" else empty
+            return (np.zeros(n3), empty, summary) + ((kp,) if psd else ())
         _, H, _, _ = self._evaluate(x, 2, pairs)
         nd = verts.shape[1] * 3
         dofs = (3 * verts[:, :, None] + np.arange(3)).reshape(-1, nd)
@@ -381,8 +383,11 @@ class PenaltyContact:
         K = sp.csr_matrix((H.ravel(), (rows, cols)), shape=(n3, n3))
         if not psd:
             return grad, K, summary
-        Kp = sp.csr_matrix((psd_part(H).ravel(), (rows, cols)), shape=(n3, n3))
-        return grad, K, summary, Kp
+
+        def positive_part():
+            return sp.csr_matrix((psd_part(H).ravel(), (rows, cols)), shape=(n3, n3))
+
+        return grad, K, summary, (positive_part if psd == "deferred" else positive_part())
 
 
 def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float,

@@ -342,21 +342,27 @@ class GripperModel:
         return (enclosed_volume(x, tri), S @ volume_gradient(x, tri),
                 (S @ H @ S.T).tocsr())
 
-    def internal(self, u_free, damping: bool = False):
+    def internal(self, u_free, damping: bool | str = False):
         """(f_int (n_free,), K (n_free, n_free) CSR) of the shell at the free DOFs, with
         the penalty contact forces and stiffness when ``contact`` is set.
 
         With ``damping`` a third item: the damping stiffness K_d, the same assembly with
         every element's (and contact pair's) Hessian replaced by its positive
         semi-definite part (:func:`shellgrip.shell.model.psd_part`), for Rayleigh damping
-        beta K_d that dissipates also where K is indefinite (after buckling)."""
+        beta K_d that dissipates also where K is indefinite (after buckling).  With
+        ``damping="deferred"`` the third item is a zero-argument function that assembles
+        K_d from this call's element Hessians when called (the integrator needs it once
+        per accepted step, not at every iteration: the per-element eigen-decompositions
+        cost about a third of an assembly)."""
         from shellgrip.shell.model import psd_part
 
+        if damping not in (False, True, "deferred"):
+            raise ValueError(f"damping must be False, True or 'deferred', got {damping!r}")
         d = self.full(u_free)
         f = self.shell.gradient(d)[self.shell.free]
         ke = self.shell.element_hessians(d)
         K = self.shell.assemble_element_matrices(ke)
-        Kd = self.shell.assemble_element_matrices(psd_part(ke)) if damping else None
+        contact_psd = None
         if self.contact is not None:
             out = self.contact.forces_and_stiffness(self.shell.deformed_points(d),
                                                     psd=damping)
@@ -366,8 +372,19 @@ class GripperModel:
                 f = f + S @ gc
                 K = (K + S @ Kc @ S.T).tocsr()
                 if damping:
-                    Kd = (Kd + S @ out[3] @ S.T).tocsr()
-        return (f, K, Kd) if damping else (f, K)
+                    contact_psd = out[3]
+        if not damping:
+            return f, K
+
+        def damping_stiffness():
+            Kd = self.shell.assemble_element_matrices(psd_part(ke))
+            if contact_psd is None:
+                return Kd
+            S = self._vertex_selector
+            Kp = contact_psd() if callable(contact_psd) else contact_psd
+            return (Kd + S @ Kp @ S.T).tocsr()
+
+        return f, K, (damping_stiffness if damping == "deferred" else damping_stiffness())
 
     def contact_state(self, u_free) -> dict:
         """Contact summary at ``u_free``: ``pairs``, ``max_overlap_m``, ``force_N``

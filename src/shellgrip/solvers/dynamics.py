@@ -101,6 +101,11 @@ class DynamicsOptions:
                              f"{self.damping_tangent!r}")
 
 
+def _resolved(C):
+    """A damping stiffness given as a matrix or a deferred zero-argument callable."""
+    return _as_sparse(C()) if callable(C) else C
+
+
 @dataclass
 class DynamicsSystem:
     """The discrete system being integrated.
@@ -109,7 +114,10 @@ class DynamicsSystem:
         mass: (n,) lumped mass (kg).
         internal: u -> (f_int (n,), K_t (n, n)), internal force (N) and tangent (N/m);
             or (f_int, K_t, K_d) with K_d a positive semi-definite stiffness (N/m) on
-            which the Rayleigh damping C = beta K_d is built instead of K_t.  (A damping
+            which the Rayleigh damping C = beta K_d is built instead of K_t.  K_d may be
+            a zero-argument callable returning it: it is then evaluated only where used
+            (with ``damping_tangent = "step_start"`` once per accepted step, not at
+            every Newton iteration).  (A damping
             proportional to an indefinite tangent -- compressive initial stress after
             buckling -- does negative work on the unstable directions and feeds them.)
         energy: u -> potential energy (J): strain plus any penalty (contact) energy, for
@@ -175,7 +183,11 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     def forces(u, t, lam):
         out = system.internal(u)
         f, K = out[0], _as_sparse(out[1])
-        C = _as_sparse(out[2]) if len(out) > 2 else K  # the damping stiffness
+        C = out[2] if len(out) > 2 else K  # the damping stiffness (maybe deferred)
+        if not callable(C):
+            C = _as_sparse(C)
+        elif not frozen_damping:
+            C = _as_sparse(C())
         fe = system.external(t) if system.external is not None else 0.0
         if system.constraint is not None:
             g, dg, d2g = system.constraint(u, t)
@@ -194,6 +206,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         lam = float(lam0)
         t = 0.0
     f_n, _, C_n, fe_n, _, dg_n, _ = forces(u, t, lam)
+    C_n = _resolved(C_n)
     # the damping force at t_n (with a frozen damping tangent it was formed with the
     # previous step's K, so a restart takes it from the saved state)
     damping_n = (np.array(restart["damping"], dtype=float) if restart is not None
@@ -372,7 +385,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         work += w_step
         U_n = U_1
         u, v, a, lam, t = u1, v1, a1, lam1, t1
-        f_n, C_n, fe_n, dg_n = f1, C1, fe1, dg1
+        f_n, C_n, fe_n, dg_n = f1, _resolved(C1), fe1, dg1
         damping_n = damp1
         step += 1
         if step % keep_every == 0 or t >= o.t_end - 1e-12:
