@@ -63,13 +63,17 @@ def test_outputs_written(short_run):
 
     first = pvd.split('file="')[1].split('"')[0]
     m = meshio.read(out / first)
-    assert m.points.shape[0] == eq["positions"].shape[1] * 0 + m.points.shape[0]
-    assert "displacement" in m.point_data
+    assert m.points.shape[0] == res.model.mesh.n_points
+    assert m.point_data["displacement"].shape == (res.model.mesh.n_points, 3)
     summary = json.loads((out / "summary.json").read_text())
     for key in ("regime", "regime_name", "M_DC", "M_CF", "onset_dVbar", "onset_P_Pa",
                 "increments", "elapsed_s", "mesh", "curve_csv"):
         assert key in summary
     assert (out / "pv_curve.png").stat().st_size > 1000
+    from shellgrip.analysis.deflate3d import plot_shape
+
+    plot_shape(res, out / "shape.png")
+    assert (out / "shape.png").stat().st_size > 1000
 
 
 def test_static_path_agrees_with_dynamics_before_buckling(short_run):

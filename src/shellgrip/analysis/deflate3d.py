@@ -962,7 +962,12 @@ def plot_shape(res: Deflation3D, path, title: str | None = None) -> None:
         ax.view_init(elev=elev, azim=azim)
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
-        ax.set_zlabel("z (mm)")
+        if elev == 90:
+            # seen from above the z axis collapses onto one corner: drop its ticks
+            ax.set_zticks([])
+            ax.set_title("from above", fontsize=9)
+        else:
+            ax.set_zlabel("z (mm)")
     fig.suptitle(title or f"deformed at dVbar = {res.dVbar[-1]:.3f}: regime {res.regime} "
                  f"({res.regime_name}), M_CF = {res.M_CF:.3f}", fontsize=10)
     save(fig, path)
