@@ -63,6 +63,20 @@ def test_map_counts_and_boundaries(ring_store, tmp_path):
     assert Path(res["map"]).exists()
 
 
+def test_map_of_a_store_copied_without_its_curves(ring_store, tmp_path):
+    # the store file alone (its sweep_curves folder left behind): the map is still drawn,
+    # without example curves, and the unreadable files are listed
+    import shutil
+
+    lone = tmp_path / "lone.sqlite"
+    shutil.copy(ring_store, lone)
+    res = _run(["sweep", "map", str(lone), "--out", str(tmp_path / "m.png"), "--json"])
+    assert (tmp_path / "m.png").stat().st_size > 10_000
+    assert res["examples"] == {}
+    assert len(res["missing_curves"]) == 20
+    assert res["designs"] == 20
+
+
 def test_export_csv_and_parquet_message(ring_store, tmp_path):
     out = _run(["sweep", "export", str(ring_store), "--csv", str(tmp_path / "a.csv"), "--json"])
     assert out["rows"] == 20

@@ -147,6 +147,7 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
         {"map": out, "designs": n, "regime_counts": {...}, "examples": {...},
          "solvers": [...], "uncertain": n, "shell_results": designs shown from 3D,
          "shell_stopped": designs whose 3D run stopped unclassified (the screen shown),
+         "missing_curves": curve files of example candidates that could not be read,
          "screen_agreement": screen_agreement(...) or None, "boundaries": ...}
     """
     from matplotlib.colors import BoundaryNorm, ListedColormap
@@ -163,12 +164,19 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
         stopped3d = sorted((h, t) for (h, t, _), r in last3d.items()
                            if r["status"] == "failed")
         agreement = screen_agreement(store)
-        examples = {}
+        examples, missing_curves = {}, []
         for reg in (1, 2, 3):
             cand = [p for p in pts if p.regime == reg and p.row["curve_path"]]
-            if cand:
-                p = max(cand, key=lambda q: q.certainty if q.certainty is not None else -1)
-                examples[reg] = (p, store.read_curve(p.row))
+            # the most certain design whose curve file can be read (a store copied without
+            # its sweep_curves folder still maps; the missing files are reported)
+            cand.sort(key=lambda q: q.certainty if q.certainty is not None else -1,
+                      reverse=True)
+            for p in cand:
+                try:
+                    examples[reg] = (p, store.read_curve(p.row))
+                    break
+                except (OSError, ValueError, StopIteration):
+                    missing_curves.append(p.row["curve_path"])
 
     stars = [(0.052, 0.048)] if stars is None else list(stars)
     fig, (ax, axc) = new_figure(1, 2, figsize=(13, 5.4))
@@ -267,7 +275,7 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
             "examples": {REGIME_NAMES[r]: {"hbar": p.hbar, "tbar": p.tbar}
                          for r, (p, _) in examples.items()},
             "solvers": solvers, "uncertain": len(unc), "shell_results": len(by3d),
-            "shell_stopped": len(st3),
+            "shell_stopped": len(st3), "missing_curves": missing_curves,
             "screen_agreement": agreement if agreement["compared"] or agreement["undetermined"]
             else None,
             "boundaries": boundary_summary(pts) if on_grid else {}}
