@@ -282,3 +282,42 @@ def test_restart_from_a_step_state_continues_exactly():
     assert rest.t[-1] == pytest.approx(whole.t[-1], abs=1e-12)
     assert np.allclose(rest.u[-1], whole.u[-1], rtol=1e-13, atol=1e-15)
     assert np.allclose(rest.v[-1], whole.v[-1], rtol=1e-12, atol=1e-14)
+
+
+def _softening_spring(max_backtracks):
+    # a massless DOF on a softening spring f = k a arctan(u / a), started at u0 = 1.7 a out
+    # of equilibrium: the implicit step solves arctan(u1 / a) = 0 from a predictor (1.64 a)
+    # beyond 1.39 a, where Newton's full steps overshoot further every iteration (the
+    # textbook divergence of Newton on arctan) -- like a penalty contact switching pairs,
+    # full steps that do not lower the residual
+    k, a = 1.0, 1e-3
+
+    def internal(u):
+        return k * a * np.arctan(u / a), np.array([[k / (1.0 + (u[0] / a) ** 2)]])
+
+    o = DynamicsOptions(t_end=0.5, dt_initial=0.5, dt_min=0.5, dt_max=0.5, alpha=0.0,
+                        rayleigh_beta=0.0, max_backtracks=max_backtracks, rtol=1e-10)
+    return integrate(DynamicsSystem(mass=np.array([0.0]), internal=internal),
+                     np.array([1.7 * a]), o)
+
+
+def test_backtracking_rescues_a_newton_step_that_overshoots():
+    with pytest.raises(DynamicsError, match="no convergence"), \
+            np.errstate(over="ignore", invalid="ignore"):
+        _softening_spring(0)  # plain Newton runs away along the flat arctan
+    res = _softening_spring(6)
+    assert res.stopped is None
+    assert abs(res.u[-1][0]) < 1e-12  # the spring's only equilibrium
+
+
+def test_backtracking_leaves_monotone_newton_steps_alone():
+    # a run whose residual falls at every iteration is the same with and without it
+    system, m, k, beta = oscillator()
+    runs = []
+    for nb in (0, 6):
+        o = DynamicsOptions(t_end=0.5, dt_initial=0.01, dt_min=1e-4, dt_max=0.05,
+                            rayleigh_beta=beta, max_backtracks=nb)
+        runs.append(integrate(system, np.array([0.01]), o))
+    np.testing.assert_array_equal(np.ravel(runs[0].u), np.ravel(runs[1].u))
+    with pytest.raises(ValueError, match="max_backtracks"):
+        DynamicsOptions(max_backtracks=-1)

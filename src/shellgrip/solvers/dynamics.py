@@ -56,6 +56,10 @@ class DynamicsOptions:
     rtol: float = 1e-8  # residual norm relative to the reference force norm
     atol: float = 1e-12  # absolute residual floor (N)
     max_iterations: int = 15
+    # once a full Newton step (after the first) of a time step fails to lower the residual
+    # norm, that and the later corrections of the step are halved up to this many times
+    # until it falls (0: plain Newton).  Steps whose residual falls are untouched.
+    max_backtracks: int = 6
     easy_iterations: int = 4  # grow dt after a step converging in at most this many
     # "current": C = beta K_t(u) at the iterate (its u-derivative, beta dK/du v, is left out
     # of the Newton matrix); "step_start": C = beta K_t(u_n), frozen over the step, so the
@@ -89,6 +93,9 @@ class DynamicsOptions:
         if not (0 < self.dt_min <= self.dt_initial <= self.dt_max):
             raise ValueError("need 0 < dt_min <= dt_initial <= dt_max, got "
                              f"{self.dt_min}, {self.dt_initial}, {self.dt_max}")
+        if not (isinstance(self.max_backtracks, int) and self.max_backtracks >= 0):
+            raise ValueError(f"max_backtracks must be an integer >= 0, got "
+                             f"{self.max_backtracks!r}")
         if self.rayleigh_beta < 0:
             raise ValueError(f"Rayleigh beta must be >= 0 s, got {self.rayleigh_beta}")
         if self.energy_tol is not None and not self.energy_tol > 0:
@@ -247,6 +254,24 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     else:
         dt, dissipated = float(restart["dt"]), float(restart["dissipated"])
         step = int(restart["step"])
+    def evaluate(u1, lam1, state):
+        # the HHT residual of a step from ``state`` (its start: u, v, a, dt, t1, the damping
+        # stiffness and force there, f - lam dg - f_ext there) at the iterate (u1, lam1),
+        # with what the Newton matrix and the step's bookkeeping need
+        u, v, a, dt, t1, C_n, damping_n, rest_n = state
+        a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
+        v1 = v + dt * ((1 - gamma) * a + gamma * a1)
+        f1, K1, C1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
+        cforce1 = lam1 * dg1 if dg1 is not None else 0.0
+        damp1 = o.rayleigh_beta * ((C_n if frozen_damping else C1) @ v1)
+        r = (m * a1 + (1 + alpha) * (damp1 + f1 - cforce1 - fe1)
+             - alpha * (damping_n + rest_n))
+        r[system.fixed] = 0.0
+        rn = float(np.linalg.norm(r[free]))
+        if not math.isfinite(rn):
+            rn = math.inf
+        return (u1, lam1, a1, v1, f1, K1, C1, fe1, g1, dg1, d2g1, damp1, r, rn)
+
     t0 = time.perf_counter()
     run_of_projections = 0
     while t < o.t_end - 1e-12 * o.t_end:
@@ -258,18 +283,12 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         lam1 = lam
         converged = False
         history = []
+        cforce_n = lam * dg_n if dg_n is not None else 0.0
+        state = (u, v, a, dt, t1, C_n, damping_n, f_n - cforce_n - fe_n)
+        ev = evaluate(u1, lam1, state)
+        search = False  # backtracking: on once a full Newton step failed to lower |r|
         for it in range(1, o.max_iterations + 1):
-            a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
-            v1 = v + dt * ((1 - gamma) * a + gamma * a1)
-            f1, K1, C1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
-            cforce1 = lam1 * dg1 if dg1 is not None else 0.0
-            cforce_n = lam * dg_n if dg_n is not None else 0.0
-            Kd = C_n if frozen_damping else C1
-            damp1 = o.rayleigh_beta * (Kd @ v1)
-            r = (m * a1 + (1 + alpha) * (damp1 + f1 - cforce1 - fe1)
-                 - alpha * (damping_n + f_n - cforce_n - fe_n))
-            r[system.fixed] = 0.0
-            rn = float(np.linalg.norm(r[free]))
+            u1, lam1, a1, v1, f1, K1, C1, fe1, g1, dg1, d2g1, damp1, r, rn = ev
             gn = abs(float(g1)) if system.constraint is not None else 0.0
             history.append(rn)
             if rn <= o.rtol * scale + o.atol and (system.constraint is None or
@@ -277,8 +296,11 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 if it > 1 or rn == 0.0:
                     converged = True
                     break
+            if not math.isfinite(rn):
+                break
             c_a = 1.0 / (beta_nm * dt * dt)
             c_v = gamma / (beta_nm * dt)
+            Kd = C_n if frozen_damping else C1
             Keff = (sp.diags(m * c_a) + (1 + alpha) * (K1 + o.rayleigh_beta * c_v * Kd))
             if system.constraint is not None and d2g1 is not None:
                 Keff = Keff - (1 + alpha) * lam1 * _as_sparse(d2g1)
@@ -303,15 +325,32 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 du[free] = x1 + dlam * x2
             if not np.all(np.isfinite(du)):
                 break
-            u1 = u1 + du
-            lam1 = lam1 + dlam
-            # a correction at round-off level also ends the iteration (residual floor)
+            trial = evaluate(u1 + du, lam1 + dlam, state)
+            if not search and it > 1 and trial[-1] >= rn and o.max_backtracks > 0:
+                search = True
+            if search:
+                # halve the correction until the residual falls (a penalty contact
+                # switching pairs can make full Newton steps cycle between two states:
+                # the default design at N = 24 stopped at dt_min with |r| alternating
+                # 5.78e-2, 5.77e-2, ... for 15 iterations); keep the last halving if none
+                # does
+                step = 1.0
+                for _ in range(o.max_backtracks):
+                    if trial[-1] < (1.0 - 1e-4 * step) * rn:
+                        break
+                    step *= 0.5
+                    trial = evaluate(u1 + step * du, lam1 + step * dlam, state)
+            ev = trial
+            u1 = ev[0]
+            # a correction at round-off level also ends the iteration (residual floor) --
+            # if the residual is at a round-off level too: a vanishing correction far out
+            # on a flat force (a diverged iterate) is not a solution
             if it > 1 and np.linalg.norm(du) <= 1e-13 * max(np.linalg.norm(u1), 1e-300):
-                converged = True
-                a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
-                v1 = v + dt * ((1 - gamma) * a + gamma * a1)
-                f1, K1, C1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
-                damp1 = o.rayleigh_beta * ((C_n if frozen_damping else C1) @ v1)
+                u1, lam1, a1, v1, f1, K1, C1, fe1, g1, dg1, d2g1, damp1, r, rn = ev
+                forces_size = max(float(np.linalg.norm(f1[free])),
+                                  float(np.linalg.norm((m * a1)[free])), scale)
+                if rn <= 1e-8 * forces_size:
+                    converged = True
                 break
         if not converged:
             if dt <= o.dt_min * (1 + 1e-9):
