@@ -142,15 +142,17 @@ def dome_buckling_mode(dome: Mesh, material, h: float, base: str = "free", k: in
     K0 = model.hessian(d0).tocsc()
     f, Kp = pressure_load(dome.points, dome.triangles)
     f_full = np.concatenate([f, np.zeros(model.ndof - n3)])
-    lu = spla.splu(K0, permc_spec="MMD_AT_PLUS_A")
-    d1 = model.expand(lu.solve(f_full[free]))
+    from shellgrip.solvers.linear import factorize
+
+    solve0 = factorize(K0)  # symmetric, diagonal pivots (checked): far less fill
+    d1 = model.expand(solve0(f_full[free]))
     Ks = model.hessian_derivative(d0, d1)
     vf = free[free < n3]
     sel = np.flatnonzero(free < n3)
     S = sp.csr_matrix((np.ones(sel.size), (sel, vf)), shape=(len(free), n3))
     B = (Ks + S @ Kp @ S.T).tocsc()
     # (K0 + lam B) phi = 0  <=>  K0^-1 B phi = mu phi, mu = -1/lam: want the largest -mu
-    op = spla.LinearOperator(K0.shape, matvec=lambda x: lu.solve(B @ x), dtype=float)
+    op = spla.LinearOperator(K0.shape, matvec=lambda x: solve0(B @ x), dtype=float)
     mu, vec = spla.eigs(op, k=min(k, K0.shape[0] - 2), which="LM", tol=1e-10,
                         v0=np.ones(K0.shape[0]))
     lam = -1.0 / mu.real

@@ -32,7 +32,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+
+from shellgrip.solvers.linear import SingularMatrixError, factorize
 
 
 class DynamicsError(RuntimeError):
@@ -306,17 +307,20 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 Keff = Keff - (1 + alpha) * lam1 * _as_sparse(d2g1)
             Kff = _as_sparse(Keff).tocsc()[free][:, free]
             try:
-                lu = spla.splu(Kff.tocsc(), permc_spec="MMD_AT_PLUS_A")
-            except RuntimeError:
+                # symmetric SuperLU with diagonal pivots, checked by the residual (threshold
+                # pivoting on a poor solve): the default partial pivoting filled an N = 32
+                # gripper's Keff (1815 DOFs) to 2.8e6 entries, 1.3 s per factorisation,
+                # against 5.4e5 and 0.13 s
+                solve = factorize(Kff)
+            except (RuntimeError, SingularMatrixError):
                 break
             du = np.zeros(n)
             if system.constraint is None:
-                du[free] = lu.solve(-r[free])
+                du[free] = solve(-r[free])
                 dlam = 0.0
             else:
                 # bordered system [Keff, -(1+alpha) dg; dg^T, 0] [du; dlam] = -[r; g]
-                x1 = lu.solve(-r[free])
-                x2 = lu.solve((1 + alpha) * dg1[free])
+                x1, x2 = solve(np.column_stack([-r[free], (1 + alpha) * dg1[free]])).T
                 dgf = dg1[free]
                 denom = float(dgf @ x2)
                 if denom == 0.0 or not math.isfinite(denom):
