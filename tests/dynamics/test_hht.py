@@ -295,10 +295,14 @@ def _softening_spring(max_backtracks):
     def internal(u):
         return k * a * np.arctan(u / a), np.array([[k / (1.0 + (u[0] / a) ** 2)]])
 
-    o = DynamicsOptions(t_end=0.5, dt_initial=0.5, dt_min=0.5, dt_max=0.5, alpha=0.0,
+    o = DynamicsOptions(t_end=1.0, dt_initial=0.5, dt_min=0.5, dt_max=0.5, alpha=0.0,
                         rayleigh_beta=0.0, max_backtracks=max_backtracks, rtol=1e-10)
-    return integrate(DynamicsSystem(mass=np.array([0.0]), internal=internal),
-                     np.array([1.7 * a]), o)
+    steps = []
+    res = integrate(DynamicsSystem(mass=np.array([0.0]), internal=internal),
+                    np.array([1.7 * a]), o, on_step=lambda info: steps.append(info["step"]))
+    # the step counter is the integrator's own, whatever the line search did
+    assert steps == [1, 2] and all(isinstance(s, int) for s in steps)
+    return res
 
 
 def test_backtracking_rescues_a_newton_step_that_overshoots():

@@ -338,12 +338,12 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 # the default design at N = 24 stopped at dt_min with |r| alternating
                 # 5.78e-2, 5.77e-2, ... for 15 iterations); keep the last halving if none
                 # does
-                step = 1.0
+                frac = 1.0
                 for _ in range(o.max_backtracks):
-                    if trial[-1] < (1.0 - 1e-4 * step) * rn:
+                    if trial[-1] < (1.0 - 1e-4 * frac) * rn:
                         break
-                    step *= 0.5
-                    trial = evaluate(u1 + step * du, lam1 + step * dlam, state)
+                    frac *= 0.5
+                    trial = evaluate(u1 + frac * du, lam1 + frac * dlam, state)
             ev = trial
             u1 = ev[0]
             # a correction at round-off level also ends the iteration (residual floor) --
