@@ -85,13 +85,15 @@ def main() -> None:
     pv = agr["provisional"]
     print(f"  stopped 3D runs, provisional class: {pv['n']}, agreeing with the screen "
           f"{pv['agree']}, final (drop above threshold) {pv['final']}")
-    print("\n| hbar | tbar | screen | 3D | 3D status |")
-    print("|---|---|---|---|---|")
+    print("\n| hbar | tbar | screen | 3D | 3D status | 3D mesh resolves the screen's mode |")
+    print("|---|---|---|---|---|---|")
     for d in agr["disagreements"]:
-        print(f"| {d['hbar']:.4f} | {d['tbar']:.4f} | {d['screen']} | {d['shell']} | done |")
+        res = {True: "yes", False: "no", None: "-"}[d.get("mode_resolved")]
+        print(f"| {d['hbar']:.4f} | {d['tbar']:.4f} | {d['screen']} | {d['shell']} | done "
+              f"| {res} |")
     for d in pv["by_design"]:
         print(f"| {d['hbar']:.4f} | {d['tbar']:.4f} | {d['screen']} | {d['shell']} "
-              f"(provisional) | stopped at {d['dVbar_end']:.3f} |")
+              f"(provisional) | stopped at {d['dVbar_end']:.3f} | |")
 
 
 if __name__ == "__main__":

@@ -220,3 +220,38 @@ def test_latest_3d_result_of_a_design_supersedes(tmp_path):
         agr = screen_agreement(st)
     assert (p.solver, p.regime) == ("axisym", 3)
     assert (agr["compared"], agr["undetermined"]) == (0, 1)
+
+
+def test_3d_mesh_too_coarse_for_the_screens_mode(tmp_path):
+    # the screen's first bifurcation is n = 6 at hbar 0.03 and n = 3 at 0.04; N = 16 3D
+    # meshes represent waves up to n = 16 / 4 = 4, so the first 3D result is no check of
+    # the screen (the map keeps the screen there, marked) and the second one is
+    from shellgrip.sweep import SweepStore
+    from shellgrip.sweep.definition import Case, SweepSettings, design_spec
+    from shellgrip.sweep.regime_map import map_points, plot_regime_map
+    from shellgrip.sweep.screen import resolves_screen_mode, screen_agreement
+
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        for h, n in ((0.03, 6), (0.04, 3)):
+            a = Case(design_spec(h, 0.05), SweepSettings(solver="axisym"))
+            b = Case(design_spec(h, 0.05), SweepSettings(solver="shell"))
+            st.add_cases([a, b])
+            st.record_result(a.key, {"key": a.key, "status": "done", "metrics": {
+                "regime": 1, "certainty": 0.5, "uncertain": 0},
+                "details": {"first_bifurcation": {"n": n, "dVbar": -0.3}}}, attempts=1)
+            st.record_result(b.key, {"key": b.key, "status": "done", "metrics": {
+                "regime": 2}, "details": {"mesh": {"n_circ": 16}}}, attempts=1)
+        rows = {(r["hbar"], r["solver"]): r for r in st.rows()}
+        assert resolves_screen_mode(rows[(0.03, "axisym")], rows[(0.03, "shell")]) is False
+        assert resolves_screen_mode(rows[(0.04, "axisym")], rows[(0.04, "shell")]) is True
+        agr = screen_agreement(st)
+        shown = {(p.hbar, p.solver) for p in map_points(st)}
+    g = agr["groups"]
+    assert (g["mode_resolved"]["compared"], g["mode_resolved"]["agree"]) == (1, 0)
+    assert (g["mode_under_resolved"]["compared"], g["mode_under_resolved"]["agree"]) == (1, 0)
+    assert {d["hbar"]: d["mode_resolved"] for d in agr["disagreements"]} == \
+        {0.03: False, 0.04: True}
+    assert shown == {(0.03, "axisym"), (0.04, "shell")}
+    m = plot_regime_map(tmp_path / "s.sqlite", tmp_path / "map.png")
+    assert m["shell_under_resolved"] == 1 and m["shell_results"] == 1
+    assert m["regime_counts"]["destructive"] == 1 and m["regime_counts"]["constructive"] == 1

@@ -300,8 +300,9 @@ def map_cmd(
     """Draw the regime map with its boundaries and three example P-V curves.
 
     JSON fields: map, designs, regime_counts, examples, solvers, uncertain, boundaries,
-    shell_results, shell_stopped, screen_agreement, missing_curves (example candidates whose
-    curve file could not be read: the map is drawn without them).
+    shell_results, shell_stopped, shell_under_resolved, screen_agreement, missing_curves
+    (example candidates whose curve file could not be read: the map is drawn without
+    them).
     """
     from shellgrip.sweep.regime_map import plot_regime_map
 

@@ -12,7 +12,9 @@ the same kind, the latest finished (a case rerun under newer case rules supersed
   indicator field on their triangulation,
 * the constructive region outlined in a thick line,
 * designs shown from a 3D result (open squares), designs whose 3D run stopped before it
-  could classify them (open triangles; the screen's class is shown there),
+  could classify them (open triangles; the screen's class is shown there), designs whose
+  3D mesh is too coarse for the screen's bifurcation mode (open diamonds; the screen is
+  shown: :func:`shellgrip.sweep.screen.resolves_screen_mode`),
 * designs the screen marked uncertain (open circles) and chosen designs (stars; the
   default design hbar = 0.052, tbar = 0.048 unless told otherwise),
 * beside the map, three example P-V curves from the stored curve files, one per regime
@@ -29,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shellgrip.analysis.regimes import REGIME_NAMES
+from shellgrip.sweep.screen import resolves_screen_mode
 from shellgrip.sweep.store import SweepStore, latest_per_design
 
 REGIME_COLOURS = {1: "#d62728", 2: "#2ca02c", 3: "#1f77b4"}
@@ -54,10 +57,16 @@ def map_points(store: SweepStore) -> list[MapPoint]:
     """The best available result per design (see the module docstring): per design and
     solver the row that finished last (a rerun under newer case rules supersedes, also
     when it stopped where the older one classified), then a finished result before none,
-    3D before the screen."""
+    3D before the screen -- unless the 3D mesh cannot represent the screen's bifurcation
+    mode (:func:`shellgrip.sweep.screen.resolves_screen_mode`), where the screen is shown."""
+    latest = latest_per_design(store.rows())
     best: dict = {}
-    for (h, t, solver), r in latest_per_design(store.rows()).items():
+    for (h, t, solver), r in latest.items():
         rank = (0 if r["status"] == "done" else 1, SOLVER_RANK.get(solver, 2))
+        scr = latest.get((h, t, "axisym"))
+        if (solver == "shell" and scr is not None and scr["status"] == "done"
+                and resolves_screen_mode(scr, r) is False):
+            rank = (1, rank[1])  # behind the finished screen
         if (h, t) not in best or rank < best[(h, t)][0]:
             best[(h, t)] = (rank, r)
     pts = []
@@ -163,6 +172,10 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
         last3d = latest_per_design(store.rows(solver="shell"), ("done", "failed"))
         stopped3d = sorted((h, t) for (h, t, _), r in last3d.items()
                            if r["status"] == "failed")
+        screens = latest_per_design(store.rows(solver="axisym"), ("done",))
+        unresolved3d = sorted((h, t) for (h, t, _), r in last3d.items()
+                              if r["status"] == "done" and (h, t, "axisym") in screens
+                              and resolves_screen_mode(screens[(h, t, "axisym")], r) is False)
         agreement = screen_agreement(store)
         examples, missing_curves = {}, []
         for reg in (1, 2, 3):
@@ -226,6 +239,10 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
     if st3:
         ax.plot([k[0] for k in st3], [k[1] for k in st3], "^", mfc="none", mec="k", ms=7,
                 label="3D stopped early (screen shown)")
+    ur3 = [k for k in unresolved3d if k in shown and shown[k].solver != "shell"]
+    if ur3:
+        ax.plot([k[0] for k in ur3], [k[1] for k in ur3], "D", mfc="none", mec="k", ms=6,
+                label="3D mesh too coarse for the mode (screen shown)")
     unc = [p for p in pts if p.uncertain]
     if unc:
         ax.plot([p.hbar for p in unc], [p.tbar for p in unc], "o", mfc="none", mec="k", ms=6,
@@ -275,7 +292,8 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
             "examples": {REGIME_NAMES[r]: {"hbar": p.hbar, "tbar": p.tbar}
                          for r, (p, _) in examples.items()},
             "solvers": solvers, "uncertain": len(unc), "shell_results": len(by3d),
-            "shell_stopped": len(st3), "missing_curves": missing_curves,
+            "shell_stopped": len(st3), "shell_under_resolved": len(ur3),
+            "missing_curves": missing_curves,
             "screen_agreement": agreement if agreement["compared"] or agreement["undetermined"]
             else None,
             "boundaries": boundary_summary(pts) if on_grid else {}}

@@ -200,6 +200,42 @@ def _design_key(row) -> tuple[float, float]:
     return (round(row["hbar"], 12), round(row["tbar"], 12))
 
 
+#: equator nodes per circumferential wave a 3D mesh needs to represent a mode (a rule of
+#: thumb for linear triangles, an approximation: fewer nodes alias the wave or stiffen it)
+NODES_PER_WAVE = 4
+
+
+def _json(text) -> dict:
+    import json
+
+    if isinstance(text, dict):
+        return text
+    try:
+        return json.loads(text) if text else {}
+    except (TypeError, ValueError):
+        return {}
+
+
+def resolves_screen_mode(screen_row, shell_row) -> bool | None:
+    """Whether a 3D run's mesh can represent the screen's first bifurcation mode.
+
+    The axisymmetric screen finds the wave number n of the first non-axisymmetric
+    bifurcation; a 3D mesh with N equator nodes represents waves up to about
+    N / :data:`NODES_PER_WAVE`.  A thinner shell's n = 5-40 wrinkling cannot form on an
+    N = 16 mesh, which then follows a mode it can represent (session 6: all N = 16 runs
+    of designs with n = 3-6 came out constructive), so its 3D class is no check of the
+    screen there.  None when either number is unknown (no bifurcation in the stroke,
+    or no mesh recorded)."""
+    bif = _json(screen_row["details"]).get("first_bifurcation") or {}
+    n = bif.get("n")
+    d3 = _json(shell_row["details"])
+    mesh = d3.get("mesh") or (d3.get("partial") or {}).get("mesh") or {}
+    n_circ = mesh.get("n_circ")
+    if n is None or n_circ is None:
+        return None
+    return int(n) * NODES_PER_WAVE <= int(n_circ)
+
+
 def screen_agreement(store, keys_random=None) -> dict:
     """How often the axisymmetric screen agrees with 3D, from the rows of a store.
 
@@ -219,8 +255,11 @@ def screen_agreement(store, keys_random=None) -> dict:
     Returns:
         {"compared", "agree", "fraction", "undetermined", "confusion"
         {screen regime name: {3D regime name: count}}, "disagreements" [{hbar, tbar,
-        screen, shell, certainty}], "groups" {"uncertain" | "certain" | "random":
-        {compared, agree, fraction, undetermined}}, "provisional" {n, agree, final
+        screen, shell, certainty, mode_resolved}], "groups" {"uncertain" | "certain" |
+        "mode_resolved" | "mode_under_resolved" | "random" | "random_mode_resolved":
+        {compared, agree, fraction, undetermined}} (``mode_resolved``: the 3D mesh can
+        represent the screen's first bifurcation mode, :func:`resolves_screen_mode`, or
+        there is none), "provisional" {n, agree, final
         (provisional destructive calls, which cannot change), by_design [{hbar, tbar,
         screen, shell, dVbar_end, final}]}} -- ``fraction`` is None with nothing compared;
         "random" only when a random subset is known.
@@ -267,11 +306,19 @@ def screen_agreement(store, keys_random=None) -> dict:
         if a != b:
             disagreements.append({"hbar": k[0], "tbar": k[1], "screen": a, "shell": b,
                                   "certainty": screen[k]["certainty"]})
+    resolved = {k: resolves_screen_mode(screen[k], shell[k]) for k in both}
+    for d in disagreements:
+        d["mode_resolved"] = resolved[(d["hbar"], d["tbar"])]
     groups = {"uncertain": tally([k for k in both if screen[k]["uncertain"]]),
-              "certain": tally([k for k in both if not screen[k]["uncertain"]])}
+              "certain": tally([k for k in both if not screen[k]["uncertain"]]),
+              # the 3D mesh can represent the screen's bifurcation mode (or there is none)
+              "mode_resolved": tally([k for k in both if resolved[k] is not False]),
+              "mode_under_resolved": tally([k for k in both if resolved[k] is False])}
     if rand is not None:
         groups["random"] = tally([k for k in both if k in rand])
         groups["random"]["drawn"] = len(rand)
+        groups["random_mode_resolved"] = tally([k for k in both if k in rand
+                                                and resolved[k] is not False])
     prov = []
     for k in both:
         s3 = shell[k]
