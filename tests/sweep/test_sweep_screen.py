@@ -47,12 +47,20 @@ def test_drop_before_bifurcation_is_destructive():
 
 def test_higher_modes_are_destructive_candidates():
     # n = 8 at dVbar = -0.36: clamped-cap wrinkling -> destructive, certainty min(drop 1,
-    # stroke (0.84-0.36)/0.84, mode 1) = 0.5714; n = 3 is ambiguous: certainty 0
+    # stroke (0.84-0.36)/0.84, mode 1) = 0.5714; n = 5 (the smallest destructive n) and
+    # n = 3, 4 (constructive since screen-5) sit next to the boundary: mode term 0.5
     r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8))
     assert r.regime is Regime.DESTRUCTIVE and r.onset_method == "bifurcation n=8"
     assert r.certainty == pytest.approx(0.48 / 0.84) and not r.uncertain
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 3))
-    assert r.regime is Regime.DESTRUCTIVE and r.certainty == 0.0 and r.uncertain
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 5))
+    assert r.regime is Regime.DESTRUCTIVE and r.terms["mode"] == 0.5
+    assert r.certainty == pytest.approx(0.5)
+    for n in (3, 4):
+        r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, n))
+        assert r.regime is Regime.CONSTRUCTIVE and r.terms["mode"] == 0.5
+        assert "two-lobe" in r.reason and not r.uncertain
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 6))
+    assert r.regime is Regime.DESTRUCTIVE and r.terms["mode"] == 1.0
 
 
 def test_no_bifurcation_is_film_deformation():

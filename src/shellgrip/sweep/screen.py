@@ -13,9 +13,12 @@ axisymmetric analysis does show:
 2. **constructive candidate** -- otherwise, a first bifurcation with n = 2: the free-dome
    two-lobe mode (SPEC section 3) appears; the 3D M_CF above threshold is assumed, not
    computed;
-3. **destructive candidate** -- otherwise, a first bifurcation with n >= 3: a wrinkling
-   mode of a shell whose edge the film holds like a clamp (clamped spherical caps buckle
-   in such modes and snap); the snap itself is assumed, not computed;
+3. **destructive candidate** -- otherwise, a first bifurcation with n >= 5
+   (:data:`DESTRUCTIVE_MIN_N`): a wrinkling mode of a shell whose edge the film holds like
+   a clamp (clamped spherical caps buckle in such modes and snap); the snap itself is
+   assumed, not computed.  A first bifurcation with n = 3 or 4 is a constructive
+   candidate: the 3D runs of such designs end in the two-lobe mode (until screen-4 rule 3
+   started at n = 3 and was wrong on every one of them);
 4. **film deformation candidate** -- otherwise (no bifurcation within the stroke and no
    drop: the shell stays axisymmetric, the film takes the volume).
 
@@ -30,7 +33,8 @@ Certainty (>= 0; 0 on a class boundary), the smallest of the terms that apply:
   of the stroke leaves little stroke for the post-buckling that decides the regime;
 * limit_after (rules 2, 3): (s_L - s_B) / s_B when an axisymmetric limit point follows the
   bifurcation at s_L (only when the path was followed past the bifurcation);
-* mode (rules 2, 3): 0 for n = 3 (next to the two-lobe mode: ambiguous) and n = 1, else 1;
+* mode (rules 2, 3): 0 for n = 1, 0.5 for n = 3, 4, 5 (next to the rule-3 boundary),
+  else 1;
 * film (rule 4): (s_B - stroke) / stroke when the first bifurcation is known beyond the
   stroke, or the solver's stability margin at the end of the stroke when it gives one;
   when neither is known there is no such term (the margin to the nearest bifurcation is
@@ -93,6 +97,14 @@ class ScreenResult:
                 "certainty": self.certainty, "uncertain": int(self.uncertain)}
 
 
+#: the smallest first-bifurcation wave number the screen reads as a snap (rule 3).  Until
+#: screen-4 it was 3; the 3D runs (N = 16, whose mesh represents n <= 4) of every design
+#: with n = 3 or 4 came out constructive (12 of 12 in session 4, 13 of 13 in session 6), so
+#: since screen-5 n = 3, 4 are constructive candidates.  An approximation fitted to those
+#: runs (in-sample), not a derived bound.
+DESTRUCTIVE_MIN_N = 5
+
+
 def screen_regime(
     dVbar,
     P,
@@ -145,18 +157,26 @@ def screen_regime(
     else:
         terms["drop"] = (dc_threshold - m_dc) / dc_threshold
         if bifurcation is not None:
-            regime = Regime.CONSTRUCTIVE if n_B <= 2 else Regime.DESTRUCTIVE
+            regime = (Regime.CONSTRUCTIVE if n_B < DESTRUCTIVE_MIN_N
+                      else Regime.DESTRUCTIVE)
             onset = (float(bifurcation[0]), float(bifurcation[1]), f"bifurcation n={n_B}")
             terms["stroke_left"] = (stroke - s_B) / stroke
             if limit is not None and abs(limit[0] - v[0]) > s_B:
                 terms["limit_after"] = (abs(limit[0] - v[0]) - s_B) / max(s_B, 1e-12)
-            terms["mode"] = 1.0 if n_B == 2 or n_B >= 4 else 0.0
+            # n = 1: not a regime signature, always 3D; next to the n = 4 | 5 boundary
+            # (n = 3..5) a lower weight; n = 2 and n >= 6 are the clear cases
+            terms["mode"] = (0.0 if n_B == 1 else
+                             0.5 if DESTRUCTIVE_MIN_N - 2 <= n_B <= DESTRUCTIVE_MIN_N
+                             else 1.0)
             if n_B == 2:
                 reason = (f"the shell leaves axisymmetry in the two-lobe n=2 mode at "
                           f"dVbar={bifurcation[0]:.3f} without a prior pressure drop")
             elif n_B == 1:
                 reason = (f"first bifurcation is n=1 (not the two-lobe mode) at "
                           f"dVbar={bifurcation[0]:.3f}: left to 3D")
+            elif n_B < DESTRUCTIVE_MIN_N:
+                reason = (f"first bifurcation is n={n_B} at dVbar={bifurcation[0]:.3f}; the "
+                          f"3D runs of such designs end in the two-lobe mode (sessions 4, 6)")
             else:
                 reason = (f"first bifurcation is the n={n_B} wrinkling mode of an edge-held "
                           f"(clamped-cap-like) shell at dVbar={bifurcation[0]:.3f}")
