@@ -255,6 +255,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     else:
         dt, dissipated = float(restart["dt"]), float(restart["dissipated"])
         step = int(restart["step"])
+
     def evaluate(u1, lam1, state):
         # the HHT residual of a step from ``state`` (its start: u, v, a, dt, t1, the damping
         # stiffness and force there, f - lam dg - f_ext there) at the iterate (u1, lam1),
@@ -333,10 +334,10 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
             if not search and it > 1 and trial[-1] >= rn and o.max_backtracks > 0:
                 search = True
             if search:
-                # halve the correction until the residual falls (a penalty contact
-                # switching pairs can make full Newton steps cycle between two states:
-                # the default design at N = 24 stopped at dt_min with |r| alternating
-                # 5.78e-2, 5.77e-2, ... for 15 iterations); keep the last halving if none
+                # halve the correction until the residual falls (where penalty contact
+                # pairs switch, full Newton steps can cycle between two states: a
+                # session-5 run of the default design at N = 24 stopped at dt_min with
+                # |r| alternating 5.78e-2, 5.77e-2, ...); keep the last halving if none
                 # does
                 frac = 1.0
                 for _ in range(o.max_backtracks):
