@@ -149,6 +149,7 @@ def test_provisional_regime_of_a_stopped_3d_run():
     assert provisional_regime({"partial": part}) is None
     assert provisional_regime({"traceback": "..."}) is None
     assert provisional_regime("not json") is None
+    assert provisional_regime("null") is None and provisional_regime(None) is None
 
 
 def test_screen_agreement_tallies_stopped_runs_provisionally(tmp_path):

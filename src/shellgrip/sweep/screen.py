@@ -48,6 +48,7 @@ sends those to 3D.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 
@@ -226,14 +227,14 @@ NODES_PER_WAVE = 4
 
 
 def _json(text) -> dict:
-    import json
-
+    """A store row's JSON text (or an already parsed dict) as a dict; {} if it is not one."""
     if isinstance(text, dict):
         return text
     try:
-        return json.loads(text) if text else {}
+        out = json.loads(text) if text else {}
     except (TypeError, ValueError):
         return {}
+    return out if isinstance(out, dict) else {}
 
 
 def resolves_screen_mode(screen_row, shell_row) -> bool | None:
@@ -363,14 +364,7 @@ def provisional_regime(details) -> tuple[int, bool, float] | None:
     deflation summary); None without them.  ``final``: M_DC already exceeds its threshold,
     so the run is destructive whatever the rest of the stroke does; otherwise the class
     (constructive if M_CF exceeds its threshold, else film deformation) is provisional."""
-    import json
-
-    if isinstance(details, str):
-        try:
-            details = json.loads(details)
-        except ValueError:
-            return None
-    part = (details or {}).get("partial") or {}
+    part = _json(details).get("partial") or {}
     thr = part.get("thresholds") or {}
     m_dc, m_cf = part.get("M_DC"), part.get("M_CF")
     if m_dc is None or m_cf is None or not thr:
