@@ -365,7 +365,7 @@ class GripperModel:
         contact_psd = None
         if self.contact is not None:
             out = self.contact.forces_and_stiffness(self.shell.deformed_points(d),
-                                                    psd=damping)
+                                                    psd="deferred" if damping else False)
             gc, Kc = out[0], out[1]
             if Kc.nnz:
                 S = self._vertex_selector
@@ -381,8 +381,7 @@ class GripperModel:
             if contact_psd is None:
                 return Kd
             S = self._vertex_selector
-            Kp = contact_psd() if callable(contact_psd) else contact_psd
-            return (Kd + S @ Kp @ S.T).tocsr()
+            return (Kd + S @ contact_psd() @ S.T).tocsr()
 
         return f, K, (damping_stiffness if damping == "deferred" else damping_stiffness())
 

@@ -111,7 +111,7 @@ class DynamicsOptions:
 
 def _resolved(C):
     """A damping stiffness given as a matrix or a deferred zero-argument callable."""
-    return _as_sparse(C()) if callable(C) else C
+    return _as_sparse(C() if callable(C) else C)
 
 
 @dataclass
@@ -191,11 +191,9 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     def forces(u, t, lam):
         out = system.internal(u)
         f, K = out[0], _as_sparse(out[1])
-        C = out[2] if len(out) > 2 else K  # the damping stiffness (maybe deferred)
-        if not callable(C):
-            C = _as_sparse(C)
-        elif not frozen_damping:
-            C = _as_sparse(C())
+        C = out[2] if len(out) > 2 else K  # the damping stiffness
+        if not (frozen_damping and callable(C)):
+            C = _resolved(C)  # a deferred one waits until the step is accepted
         fe = system.external(t) if system.external is not None else 0.0
         if system.constraint is not None:
             g, dg, d2g = system.constraint(u, t)

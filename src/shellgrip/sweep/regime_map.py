@@ -53,6 +53,20 @@ class MapPoint:
     row: object
 
 
+def under_resolved_3d(latest: dict) -> set:
+    """{(hbar, tbar)} of the designs whose finished 3D result comes from a mesh that cannot
+    represent the finished screen's first bifurcation mode
+    (:func:`shellgrip.sweep.screen.resolves_screen_mode`); ``latest``: the
+    :func:`shellgrip.sweep.store.latest_per_design` rows of a store."""
+    out = set()
+    for (h, t, solver), r in latest.items():
+        scr = latest.get((h, t, "axisym"))
+        if (solver == "shell" and r["status"] == "done" and scr is not None
+                and scr["status"] == "done" and resolves_screen_mode(scr, r) is False):
+            out.add((h, t))
+    return out
+
+
 def map_points(store: SweepStore) -> list[MapPoint]:
     """The best available result per design (see the module docstring): per design and
     solver the row that finished last (a rerun under newer case rules supersedes, also
@@ -60,12 +74,11 @@ def map_points(store: SweepStore) -> list[MapPoint]:
     3D before the screen -- unless the 3D mesh cannot represent the screen's bifurcation
     mode (:func:`shellgrip.sweep.screen.resolves_screen_mode`), where the screen is shown."""
     latest = latest_per_design(store.rows())
+    coarse = under_resolved_3d(latest)
     best: dict = {}
     for (h, t, solver), r in latest.items():
         rank = (0 if r["status"] == "done" else 1, SOLVER_RANK.get(solver, 2))
-        scr = latest.get((h, t, "axisym"))
-        if (solver == "shell" and scr is not None and scr["status"] == "done"
-                and resolves_screen_mode(scr, r) is False):
+        if solver == "shell" and (h, t) in coarse:
             rank = (1, rank[1])  # behind the finished screen
         if (h, t) not in best or rank < best[(h, t)][0]:
             best[(h, t)] = (rank, r)
@@ -172,10 +185,7 @@ def plot_regime_map(store_path, out, *, log_axes: bool = False, stars=None,
         last3d = latest_per_design(store.rows(solver="shell"), ("done", "failed"))
         stopped3d = sorted((h, t) for (h, t, _), r in last3d.items()
                            if r["status"] == "failed")
-        screens = latest_per_design(store.rows(solver="axisym"), ("done",))
-        unresolved3d = sorted((h, t) for (h, t, _), r in last3d.items()
-                              if r["status"] == "done" and (h, t, "axisym") in screens
-                              and resolves_screen_mode(screens[(h, t, "axisym")], r) is False)
+        unresolved3d = sorted(under_resolved_3d(latest_per_design(store.rows())))
         agreement = screen_agreement(store)
         examples, missing_curves = {}, []
         for reg in (1, 2, 3):
