@@ -2,38 +2,40 @@
 
     python benchmarks/rescreen.py benchmarks/out/sweep320s/sweep.sqlite [--write COPY]
 
-(``--write COPY``: also write a copy of the store, in the same folder so its curve files
-resolve, whose screen rows carry the re-applied classes -- for drawing the map of the
-current rules with ``shellgrip sweep map COPY``.)
-
 The screen's class is a pure function of the axisymmetric path it stored (the curve up to
 the first bifurcation, the bifurcation (dVbar, P, n), the first limit point and the
 stroke), so :func:`shellgrip.sweep.screen.screen_regime` can be re-applied to the stored
 rows without rerunning the solver.  The script checks that first: where the rule change
 cannot matter (first bifurcation n outside 3..5) the re-applied class and certainty
-must equal the stored ones.  Then it prints the agreement with the stored 3D results
-for the stored rows (their own case version) and for the re-applied current rules: all
-compared designs, the random check subset, and the designs whose 3D mesh represents
-the screen's mode (:func:`shellgrip.sweep.screen.resolves_screen_mode`), plus which
-designs the current rules call uncertain and the 3D compute they would need.
+must equal the stored ones.  It then writes a copy of the store whose screen rows carry
+the re-applied classes (beside the store, so its curve files resolve; ``--write COPY``
+names it and keeps it, else it is deleted at the end) and prints
+:func:`shellgrip.sweep.screen.screen_agreement` of both stores: all compared designs,
+the random check subset, and the designs whose 3D mesh represents the screen's mode;
+plus which designs the current rules call uncertain and the 3D compute they would need.
+``shellgrip sweep map COPY`` draws the map of the current rules.
 
-The current rules were revised after seeing these 3D results, so their agreement here
-is an in-sample figure, not an independent test.
+The current rules were revised after seeing the session-6 3D results, so their agreement
+on that store is an in-sample figure, not an independent test.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
+import sqlite3
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from shellgrip.analysis.regimes import REGIME_NAMES
-from shellgrip.sweep.screen import CHECK_META, resolves_screen_mode, screen_regime
+from shellgrip.sweep.screen import screen_agreement, screen_regime
 from shellgrip.sweep.store import SweepStore, latest_per_design
 
 
 def reapply(store, row):
+    """(ScreenResult of the current rules, first bifurcation n or None) of a screen row."""
     d = json.loads(row["details"])
     s = json.loads(row["settings"])
     curve = store.read_curve(row)
@@ -46,56 +48,64 @@ def reapply(store, row):
         uncertain_margin=s["uncertain_margin"]), (bif or {}).get("n")
 
 
-def tally(pairs):
-    comp = [p for p in pairs if p[1] is not None]
-    agree = sum(int(a == b) for a, b in comp)
-    return f"{agree}/{len(comp)}" + (f" ({100 * agree / len(comp):.0f} %)" if comp else "")
+def _share(g) -> str:
+    if not g["compared"]:
+        return "-"
+    return f"{g['agree']}/{g['compared']} ({100 * g['fraction']:.0f} %)"
 
 
 def main(path, write=None):
-    updates = []
+    path = Path(path)
     with SweepStore(path, readonly=True) as st:
-        screens = latest_per_design(st.rows(solver="axisym"), ("done",))
-        shells = latest_per_design(st.rows(solver="shell"), ("done", "failed"))
-        meta = st.get_meta(CHECK_META) or {}
-        rand = {(round(h, 12), round(t, 12)) for h, t in meta.get("designs", [])}
-        rows = []
-        mismatch = 0
-        for (h, t, _), r in sorted(screens.items()):
+        rows, updates, mismatch = [], [], 0
+        shell = latest_per_design(st.rows(solver="shell"), ("done", "failed"))
+        for (h, t, _), r in sorted(latest_per_design(st.rows(solver="axisym"),
+                                                     ("done",)).items()):
             new, n = reapply(st, r)
-            updates.append((int(new.regime), new.regime.label, float(new.certainty),
-                            int(new.uncertain), r["key"]))
             if (n is None or not 3 <= n <= 5) and (
                     int(new.regime) != int(r["regime"])
                     or abs(new.certainty - r["certainty"]) > 1e-9):
                 mismatch += 1
-            s3 = shells.get((h, t, "shell"))
-            r3 = (int(s3["regime"]) if s3 is not None and s3["status"] == "done"
-                  and s3["regime"] is not None else None)
+            updates.append((int(new.regime), new.regime.label, float(new.certainty),
+                            int(new.uncertain), r["key"]))
+            s3 = shell.get((h, t, "shell"))
             rows.append({"hbar": h, "tbar": t, "n": n, "old": int(r["regime"]),
-                         "old_uncertain": bool(r["uncertain"]), "new": int(new.regime),
-                         "new_uncertain": bool(new.uncertain), "shell": r3,
-                         "has_shell": s3 is not None,
-                         "resolved": (resolves_screen_mode(r, s3) if s3 is not None
-                                      else None),
-                         "random": (round(h, 12), round(t, 12)) in rand,
-                         "shell_s": float(s3["elapsed_s"]) if s3 is not None
-                         and s3["elapsed_s"] is not None else None})
+                         "new": int(new.regime), "old_uncertain": bool(r["uncertain"]),
+                         "new_uncertain": bool(new.uncertain),
+                         "shell_s": (float(s3["elapsed_s"]) if s3 is not None
+                                     and s3["elapsed_s"] is not None else None)})
+        before = screen_agreement(st)
     print(f"self-check: {len(rows)} screen rows re-applied; {mismatch} differ where the rule "
           "change cannot matter (n outside 3..5; must be 0)")
-    with3d = [r for r in rows if r["has_shell"]]
-    groups = {
-        "all with a 3D class": with3d,
-        "random subset": [r for r in with3d if r["random"]],
-        "3D mesh resolves the mode": [r for r in with3d if r["resolved"] is not False],
-        "random and resolved": [r for r in with3d if r["random"] and r["resolved"] is not False],
-    }
+
+    out = path.parent / (Path(write).name if write else f".{path.stem}_rescreen.sqlite")
+    if out.resolve() == path.resolve():
+        sys.exit("--write must name a new file beside the store, not the store itself")
+    shutil.copy(path, out)
+    try:
+        con = sqlite3.connect(out)
+        with con:
+            con.executemany("UPDATE cases SET regime=?, regime_name=?, certainty=?, "
+                            "uncertain=? WHERE key=?", updates)
+        con.close()
+        with SweepStore(out, readonly=True) as st:
+            after = screen_agreement(st)
+    finally:
+        if not write:
+            out.unlink(missing_ok=True)
+
     print("\n| designs | 3D classified | stored screen agrees | current rules agree |")
     print("|---|---|---|---|")
-    for name, g in groups.items():
-        n3 = sum(r["shell"] is not None for r in g)
-        print(f"| {name} | {n3} of {len(g)} | {tally([(r['old'], r['shell']) for r in g])} "
-              f"| {tally([(r['new'], r['shell']) for r in g])} |")
+    names = {None: "all with a 3D run", "random": "random subset",
+             "mode_resolved": "3D mesh resolves the mode",
+             "random_mode_resolved": "random and resolved"}
+    for key, name in names.items():
+        a = before if key is None else before["groups"].get(key)
+        b = after if key is None else after["groups"].get(key)
+        if a is None:
+            continue
+        print(f"| {name} | {a['compared']} of {a['compared'] + a['undetermined']} | "
+              f"{_share(a)} | {_share(b)} |")
     for key in ("old", "new"):
         counts = {REGIME_NAMES[k]: sum(r[key] == k for r in rows) for k in (1, 2, 3)}
         unc = [r for r in rows if r[f"{key}_uncertain"]]
@@ -111,27 +121,9 @@ def main(path, write=None):
     changed = [r for r in rows if r["old"] != r["new"]]
     print(f"\nclass changed by the current rules: {len(changed)} designs")
     for r in changed:
-        s3 = REGIME_NAMES[r["shell"]] if r["shell"] is not None else "-"
         print(f"  ({r['hbar']:.4f}, {r['tbar']:.3f}) n={r['n']}: {REGIME_NAMES[r['old']]} -> "
-              f"{REGIME_NAMES[r['new']]}; 3D {s3}")
-
-
-    if write is not None:
-        import shutil
-        import sqlite3
-        from pathlib import Path
-
-        out = Path(path).parent / Path(write).name
-        if out.resolve() == Path(path).resolve():
-            sys.exit("--write must name a new file beside the store, not the store itself")
-        with SweepStore(path, readonly=True):
-            pass
-        shutil.copy(path, out)
-        con = sqlite3.connect(out)
-        with con:
-            con.executemany("UPDATE cases SET regime=?, regime_name=?, certainty=?, "
-                            "uncertain=? WHERE key=?", updates)
-        con.close()
+              f"{REGIME_NAMES[r['new']]}")
+    if write:
         print(f"\nwrote {out} (screen rows re-classified by the current rules)")
 
 
@@ -140,7 +132,9 @@ if __name__ == "__main__":
     write = None
     if "--write" in args:
         i = args.index("--write")
-        write = args[i + 1] if i + 1 < len(args) else sys.exit(__doc__)
+        if i + 1 >= len(args):
+            sys.exit(__doc__)
+        write = args[i + 1]
         del args[i:i + 2]
     if len(args) != 1:
         sys.exit(__doc__)
