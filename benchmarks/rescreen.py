@@ -92,7 +92,8 @@ def main(path, write=None):
             after = screen_agreement(st)
     finally:
         if not write:
-            out.unlink(missing_ok=True)
+            for f in (out, Path(f"{out}-wal"), Path(f"{out}-shm")):
+                f.unlink(missing_ok=True)
 
     print("\n| designs | 3D classified | stored screen agrees | current rules agree |")
     print("|---|---|---|---|")
