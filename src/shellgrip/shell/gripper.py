@@ -353,7 +353,7 @@ class GripperModel:
         ``damping="deferred"`` the third item is a zero-argument function that assembles
         K_d from this call's element Hessians when called (the integrator needs it once
         per accepted step, not at every iteration: the per-element eigen-decompositions
-        cost about a third of an assembly)."""
+        cost about 0.3 of a call: benchmarks/bench_dynamics_kernels.py)."""
         from shellgrip.shell.model import psd_part
 
         if damping not in (False, True, "deferred"):

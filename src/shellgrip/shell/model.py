@@ -31,7 +31,8 @@ def psd_part(H: np.ndarray) -> np.ndarray:
     stress after buckling) does negative work on the unstable directions."""
     H = 0.5 * (H + np.swapaxes(H, -1, -2))
     w, V = np.linalg.eigh(H)
-    # (V * w+) @ V^T: a batched matmul, 5x faster than the equivalent three-operand einsum
+    # (V * w+) @ V^T: a batched matmul, 6x faster than the equivalent three-operand einsum
+    # (benchmarks/bench_dynamics_kernels.py)
     return (V * np.maximum(w, 0.0)[..., None, :]) @ np.swapaxes(V, -1, -2)
 
 

@@ -307,9 +307,9 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
             Kff = _as_sparse(Keff).tocsc()[free][:, free]
             try:
                 # symmetric SuperLU with diagonal pivots, checked by the residual (threshold
-                # pivoting on a poor solve): the default partial pivoting filled an N = 32
-                # gripper's Keff (1815 DOFs) to 2.8e6 entries, 1.3 s per factorisation,
-                # against 5.4e5 and 0.13 s
+                # pivoting on a poor solve): the default partial pivoting fills an N = 32
+                # gripper's Keff (1815 DOFs) to 2.8e6 entries, 0.475 s per factorisation,
+                # against 5.4e5 and 0.030 s (benchmarks/bench_dynamics_kernels.py)
                 solve = factorize(Kff)
             except (RuntimeError, SingularMatrixError):
                 break

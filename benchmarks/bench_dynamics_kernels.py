@@ -1,0 +1,121 @@
+"""The two per-iteration costs of the 3D deflation's implicit dynamics, measured.
+
+    python benchmarks/bench_dynamics_kernels.py [--levels 16 24 32 40]
+
+1. Sparse LU of the effective stiffness Keff = M / (beta dt^2) + (1 + alpha)(K + beta_R
+   gamma / (beta dt) K) - (1 + alpha) lam H_V of the default gripper (dt = 0.05 s,
+   alpha = -0.05, beta_R = 0.01 s, lam = 10: a representative iterate near rest): SciPy's
+   ``splu(permc_spec="MMD_AT_PLUS_A")`` with its default partial pivoting (what the
+   integrator used until session 6) against :func:`shellgrip.solvers.linear.factorize`
+   (symmetric mode, diagonal pivots, residual-checked; what it uses now).  Columns: fill
+   (nonzeros of L + U), time per factorisation (best of 3), relative residual of one
+   solve.
+2. One ``GripperModel.internal`` call (best of 5) at a small random state: forces and
+   tangent only; with the damping stiffness K_d assembled eagerly (``damping=True``,
+   per element a 21 x 21 eigen-decomposition, the session-5 default at every Newton
+   iteration); with it deferred (``damping="deferred"``, assembled once per accepted
+   step); and the deferred K_d assembly alone.
+3. The positive part of the element Hessians (``shellgrip.shell.model.psd_part``): its
+   reconstruction V max(w, 0) V^T as the three-operand einsum it was until session 6
+   against the batched matmul it is now (the eigen-decomposition itself is common to
+   both and left out).
+
+Prints two tables; times are wall seconds on the machine it runs on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+def best(repeat, f, *args, **kwargs):
+    """Shortest of ``repeat`` wall times of f(*args, **kwargs) (s)."""
+    t = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        f(*args, **kwargs)
+        t.append(time.perf_counter() - t0)
+    return min(t)
+
+
+def _by_einsum(V, w):
+    return np.einsum("...ik,...k,...jk->...ij", V, w, V)
+
+
+def _by_matmul(V, w):
+    return (V * w[..., None, :]) @ np.swapaxes(V, -1, -2)
+
+
+def main(levels):
+    from shellgrip.design import GripperDesign
+    from shellgrip.shell.gripper import GripperMesh, gripper_model
+    from shellgrip.solvers.linear import factorize, single_threaded_blas
+
+    lu_rows, int_rows, psd_rows = [], [], []
+    with single_threaded_blas():
+        for n in levels:
+            m = gripper_model(GripperDesign(), GripperMesh.from_level(n))
+            nf = m.n_free
+            u = 1e-5 * np.random.default_rng(0).standard_normal(nf)
+            f, K = m.internal(u)
+            _, _, H = m.volume_derivatives(u)
+            dt, alpha, beta_r = 0.05, -0.05, 0.01
+            bn = 0.25 * (1 - alpha) ** 2
+            gamma = 0.5 - alpha
+            Keff = (sp.diags(m.free_mass() / (bn * dt * dt))
+                    + (1 + alpha) * (K + beta_r * gamma / (bn * dt) * K)
+                    - (1 + alpha) * 10.0 * H).tocsc()
+            b = np.ones(nf)
+            old = spla.splu(Keff, permc_spec="MMD_AT_PLUS_A")
+            t_old = best(3, spla.splu, Keff, permc_spec="MMD_AT_PLUS_A")
+            new = factorize(Keff)
+            t_new = best(3, factorize, Keff)
+            res = [float(np.linalg.norm(Keff @ s(b) - b) / np.linalg.norm(b))
+                   for s in (old.solve, new)]
+            lu_rows.append((n, nf, Keff.nnz, old.L.nnz + old.U.nnz, t_old, res[0],
+                            new.lu.L.nnz + new.lu.U.nnz, t_new, res[1]))
+
+            m.internal(u, damping=True)  # compile and warm every kernel first
+            plain = best(5, m.internal, u)
+            eager = best(5, m.internal, u, damping=True)
+            deferred = best(5, m.internal, u, damping="deferred")
+            kd = m.internal(u, damping="deferred")[2]
+            alone = best(5, kd)
+            int_rows.append((n, nf, m.mesh.n_triangles, plain, eager, deferred, alone))
+
+            ke = m.shell.element_hessians(m.full(u))
+            w, V = np.linalg.eigh(0.5 * (ke + np.swapaxes(ke, 1, 2)))
+            wp = np.maximum(w, 0.0)
+            t_es = best(5, _by_einsum, V, wp)
+            t_mm = best(5, _by_matmul, V, wp)
+            same = np.abs(_by_einsum(V, wp) - _by_matmul(V, wp)).max()
+            psd_rows.append((n, len(ke), t_es, t_mm, same / np.abs(ke).max()))
+
+    print("| N | free DOFs | Keff nnz | splu default pivoting: fill | time (s) | residual "
+          "| factorize: fill | time (s) | residual |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in lu_rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3f} | {r[5]:.1e} | {r[6]} | "
+              f"{r[7]:.3f} | {r[8]:.1e} |")
+    print("\n| N | free DOFs | triangles | internal (s) | + K_d eager (s) | + K_d deferred (s) "
+          "| deferred K_d assembly (s) |")
+    print("|---|---|---|---|---|---|---|")
+    for r in int_rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {r[4]:.4f} | {r[5]:.4f} | "
+              f"{r[6]:.4f} |")
+    print("\n| N | element matrices | einsum (s) | matmul (s) | largest difference / max |H| |")
+    print("|---|---|---|---|---|")
+    for r in psd_rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]:.4f} | {r[3]:.4f} | {r[4]:.1e} |")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--levels", type=int, nargs="+", default=[16, 24, 32, 40],
+                    help="equator node counts (GripperMesh.from_level)")
+    main(ap.parse_args().levels)
