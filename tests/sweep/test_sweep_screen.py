@@ -264,3 +264,63 @@ def test_3d_mesh_too_coarse_for_the_screens_mode(tmp_path):
     m = plot_regime_map(tmp_path / "s.sqlite", tmp_path / "map.png")
     assert m["shell_under_resolved"] == 1 and m["shell_results"] == 1
     assert m["regime_counts"]["destructive"] == 1 and m["regime_counts"]["constructive"] == 1
+
+
+def test_resolving_mesh_gives_four_nodes_per_screened_wave():
+    from shellgrip.shell.gripper import GripperMesh
+    from shellgrip.sweep.screen import DEFAULT_SHELL_MESH, resolving_mesh
+
+    assert DEFAULT_SHELL_MESH == GripperMesh().n_circ
+
+    def row(n):
+        return {"details": {"first_bifurcation": None if n is None else {"n": n}}}
+
+    assert resolving_mesh(row(2), 16) == 16          # n = 2 needs 8 nodes
+    assert resolving_mesh(row(None), 16) == 16       # no bifurcation: nothing to resolve
+    assert resolving_mesh(row(6), 16) == 24
+    assert resolving_mesh(row(7), None) is None      # default mesh (32) resolves n <= 8
+    assert resolving_mesh(row(9), None) == 36
+    assert resolving_mesh(row(17), 16) == 40         # capped: stays under-resolved
+    assert resolving_mesh(row(17), 16, max_mesh=48) == 48
+    assert resolving_mesh(row(17), 64) == 64         # never coarser than asked for
+    with pytest.raises(ValueError, match="multiple of 4"):
+        resolving_mesh(row(6), 16, max_mesh=42)
+
+
+def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_path,
+                                                                       monkeypatch):
+    # two screened designs, first bifurcation n = 6 (uncertain) and n = 2 (drawn at
+    # random): the 3D stage asks for 24 and 16 equator nodes (--shell-mesh 16); with
+    # resolve_mode off both get 16
+    import shellgrip.sweep.executors as ex
+    from shellgrip.cli.sweep import run_screen_stage
+    from shellgrip.sweep import SweepStore
+    from shellgrip.sweep.definition import Case, SweepDefinition, SweepSettings, design_spec
+
+    cases = [Case(design_spec(h, 0.05), SweepSettings(solver="axisym")) for h in (0.03, 0.06)]
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        st.add_cases(cases)
+        for c, n, unc in zip(cases, (6, 2), (1, 0), strict=True):
+            st.record_result(c.key, {"key": c.key, "status": "done", "metrics": {
+                "regime": 2, "certainty": 0.1 if unc else 0.9, "uncertain": unc},
+                "details": {"first_bifurcation": {"n": n, "dVbar": -0.3}}}, attempts=1)
+    sent = []
+
+    class Rep:
+        computed, failed, unavailable = 0, 0, 0
+
+    def fake_run_sweep(defn, store, **kw):
+        sent.append({c.hbar: c.settings.mesh for c in defn.cases})
+        assert all(c.settings.solver == "shell" for c in defn.cases)
+        return Rep()
+
+    monkeypatch.setattr(ex, "run_sweep", fake_run_sweep)
+    defn = SweepDefinition(tuple(cases), "list")
+    info = run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=2)
+    assert sent[-1] == {0.03: 24, 0.06: 16}
+    assert info["meshes"] == {"16": 1, "24": 1} and info["sent_to_3d"] == 2
+    run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=2,
+                     resolve_mode=False)
+    assert sent[-1] == {0.03: 16, 0.06: 16}
+    with pytest.raises(ValueError, match="max_shell_mesh"):
+        run_screen_stage(defn, tmp_path / "s.sqlite", max_shell_mesh=30)

@@ -3,7 +3,8 @@
 Run JSON fields: store, total, skipped, computed, failed, unavailable, retried,
 interrupted, wall_s, executor, workers, counts {status, regime}, timings {solver: {n,
 total_s, mean_s, median_s, p90_s, min_s, max_s}}, screen (with --screen: uncertain,
-random, sent_to_3d, shell_computed, shell_failed, shell_available, agreement (see
+random, sent_to_3d, meshes {equator nodes or "default": designs}, shell_computed,
+shell_failed, shell_available, agreement (see
 shellgrip.sweep.screen.screen_agreement), message) and map (with --map).
 """
 
@@ -120,7 +121,13 @@ def run_cmd(
     mesh: int = typer.Option(None, help="solver mesh size (solver default if omitted)."),
     shell_mesh: int = typer.Option(None, help="with --screen: 3D equator nodes (a multiple of "
                                               "4) for the uncertain designs [default: the 3D "
-                                              "default mesh]."),
+                                              "default mesh, 32]."),
+    resolve_mode: bool = typer.Option(True, help="with --screen: a design whose screened "
+                                                 "bifurcation mode n needs more than "
+                                                 "--shell-mesh gets 4 n equator nodes, up to "
+                                                 "--max-shell-mesh."),
+    max_shell_mesh: int = typer.Option(40, help="with --screen: the finest 3D mesh "
+                                                "--resolve-mode chooses (a multiple of 4)."),
     check_random: int = typer.Option(0, help="with --screen: also run this many randomly "
                                              "drawn screened designs in 3D, to measure the "
                                              "screen's accuracy."),
@@ -154,6 +161,9 @@ def run_cmd(
     if shell_mesh is not None and (shell_mesh < 8 or shell_mesh % 4):
         raise typer.BadParameter(f"expected a multiple of 4 >= 8, got {shell_mesh}",
                                  param_hint="--shell-mesh")
+    if max_shell_mesh < 8 or max_shell_mesh % 4:
+        raise typer.BadParameter(f"expected a multiple of 4 >= 8, got {max_shell_mesh}",
+                                 param_hint="--max-shell-mesh")
     if check_random < 0:
         raise typer.BadParameter(f"expected an integer >= 0, got {check_random}",
                                  param_hint="--check-random")
@@ -179,7 +189,9 @@ def run_cmd(
     if screen and not rep.interrupted:
         out["screen"] = run_screen_stage(defn, store, workers=workers, scheduler=scheduler,
                                          progress=progress, log=log, shell_mesh=shell_mesh,
-                                         check_random=check_random, seed=seed)
+                                         check_random=check_random, seed=seed,
+                                         resolve_mode=resolve_mode,
+                                         max_shell_mesh=max_shell_mesh)
         with SweepStore(store, readonly=True) as st:
             out["counts"], out["timings"] = st.counts(), st.timings()
     if map_png:
@@ -199,14 +211,24 @@ def run_cmd(
 
 
 def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None, log=None,
-                     shell_mesh: int | None = None, check_random: int = 0, seed: int = 0):
+                     shell_mesh: int | None = None, check_random: int = 0, seed: int = 0,
+                     resolve_mode: bool = True, max_shell_mesh: int | None = None):
     """3D runs for the designs the axisymmetric screen of ``defn`` marked uncertain
     (``shell_mesh``: their equator nodes; None: the 3D default mesh), then for
     ``check_random`` designs drawn at random (``seed``) from all screened designs, to
     measure the screen's accuracy (the draw is recorded in the store's ``screen_check``
-    meta entry; designs already run in 3D are not run again)."""
-    if shell_mesh is not None and (shell_mesh < 8 or shell_mesh % 4):
-        raise ValueError(f"shell_mesh must be a multiple of 4 and >= 8, got {shell_mesh}")
+    meta entry; designs already run in 3D are not run again).
+
+    With ``resolve_mode`` a design whose screen found a first bifurcation mode n that
+    ``shell_mesh`` cannot represent gets a finer mesh, 4 n equator nodes up to
+    ``max_shell_mesh`` (:func:`shellgrip.sweep.screen.resolving_mesh`); a 3D run that
+    cannot form the screen's mode is no check of the screen."""
+    from shellgrip.sweep.screen import MAX_RESOLVING_MESH, resolving_mesh
+
+    max_shell_mesh = MAX_RESOLVING_MESH if max_shell_mesh is None else max_shell_mesh
+    for name, m in (("shell_mesh", shell_mesh), ("max_shell_mesh", max_shell_mesh)):
+        if m is not None and (m < 8 or m % 4):
+            raise ValueError(f"{name} must be a multiple of 4 and >= 8, got {m}")
     if check_random < 0:
         raise ValueError(f"check_random must be >= 0, got {check_random}")
     from shellgrip.sweep.cases import shell_available
@@ -229,9 +251,13 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     if not chosen:
         info["message"] = "screen: no uncertain designs, nothing to run in 3D"
         return info
-    cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=shell_mesh,
-                                                    options={}))
-                  for c in chosen)
+    rows = {r["key"]: r for r in screened}
+    meshes = [resolving_mesh(rows[c.key], shell_mesh, max_shell_mesh) if resolve_mode
+              else shell_mesh for c in chosen]
+    cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=m, options={}))
+                  for c, m in zip(chosen, meshes, strict=True))
+    info["meshes"] = {("default" if m is None else str(m)): meshes.count(m)
+                      for m in sorted(set(meshes), key=lambda m: -1 if m is None else m)}
     rep = run_sweep(SweepDefinition(cases, "list"), store, workers=workers,
                     scheduler=scheduler, progress=progress, log=log, record_definition=False)
     info["sent_to_3d"] = len(cases)

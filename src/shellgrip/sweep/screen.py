@@ -226,6 +226,33 @@ def _design_key(row) -> tuple[float, float]:
 NODES_PER_WAVE = 4
 
 
+#: the finest 3D mesh (equator nodes) :func:`resolving_mesh` chooses on its own: N = 40 is
+#: 2799 DOFs, about 4 minutes for the default design's whole stroke on one core of the
+#: development box (docs/deflation.md); n > 10 stays under-resolved at this cap
+MAX_RESOLVING_MESH = 40
+
+#: equator nodes of the 3D default mesh (``shellgrip.shell.gripper.GripperMesh()``)
+DEFAULT_SHELL_MESH = 32
+
+
+def resolving_mesh(screen_row, base: int | None = None,
+                   max_mesh: int = MAX_RESOLVING_MESH) -> int | None:
+    """The 3D mesh (equator nodes) to check a screened design with: ``base`` (None: the
+    3D default mesh, :data:`DEFAULT_SHELL_MESH` nodes) unless the screen's first
+    bifurcation mode n needs more (:data:`NODES_PER_WAVE` nodes per wave, see
+    :func:`resolves_screen_mode`), then ``NODES_PER_WAVE * n`` capped at ``max_mesh``
+    (a design whose mode needs more stays under-resolved, and the agreement tally says
+    so).  Returns ``base`` itself where it already resolves the mode or the screen found
+    no bifurcation."""
+    if max_mesh < 8 or max_mesh % 4:
+        raise ValueError(f"max_mesh must be a multiple of 4 and >= 8, got {max_mesh}")
+    n = (_json(screen_row["details"]).get("first_bifurcation") or {}).get("n")
+    have = DEFAULT_SHELL_MESH if base is None else int(base)
+    if n is None or int(n) * NODES_PER_WAVE <= have:
+        return base
+    return max(have, min(int(n) * NODES_PER_WAVE, max_mesh))
+
+
 def _json(text) -> dict:
     """A store row's JSON text (or an already parsed dict) as a dict; {} if it is not one."""
     if isinstance(text, dict):
