@@ -53,3 +53,43 @@ def test_cantilever_end_shear_large_deflection():
     #8), within 1 % on 16x2 elements and 6 load steps (measured -0.12 % / +0.05 %)."""
     for r in b.cantilever_case(16, 2, 6):
         assert r.passed, r.to_dict()
+
+
+def test_suite_writes_each_job_as_it_finishes_and_a_rerun_reuses_them(tmp_path, monkeypatch):
+    # the suite's bookkeeping on stand-in jobs: a benchmark that raises becomes a failed
+    # row (the suite goes on), finished jobs are in the results file at once, a rerun
+    # runs only the failed one, and a line cut off by a kill is skipped
+    calls = []
+
+    def ok_case(x):
+        calls.append(x)
+        return b.BenchmarkResult(f"ok {x}", 1.0, 1.0 + x, 0.01, "m", 3, 9, 0.1)
+
+    def bad_case():
+        calls.append("bad")
+        raise FloatingPointError("diverged")
+
+    jobs = [("ok(x=0.001)", ok_case, {"x": 0.001}), ("bad()", bad_case, {}),
+            ("ok(x=0.5)", ok_case, {"x": 0.5})]
+    monkeypatch.setattr(b, "suite_jobs", lambda quick: jobs)
+    path = tmp_path / "verify.jsonl"
+    rows = b.verification_suite(results=path)
+    assert [r.passed for r in rows] == [True, False, False]
+    assert rows[1].failure == "FloatingPointError: diverged" and math.isnan(rows[1].result)
+    assert len(path.read_text().splitlines()) == 3
+    with open(path, "a") as fh:
+        fh.write('{"job": "ok(x=0.5)", "rows": [{"bench')  # a kill mid-line
+    calls.clear()
+    rows2 = b.verification_suite(results=path)
+    assert calls == ["bad"]  # only the failed job ran again
+    assert [r.to_dict() for r in rows2[::2]] == [r.to_dict() for r in rows[::2]]
+    assert b.verification_suite(results=path, only="x=0.5")[0].benchmark == "ok 0.5"
+    with pytest.raises(ValueError, match="no benchmark job matches"):
+        b.verification_suite(only="pinched")
+
+
+def test_suite_job_ids_are_unique_and_name_their_arguments():
+    for quick in (True, False):
+        ids = [j for j, _, _ in b.suite_jobs(quick)]
+        assert len(set(ids)) == len(ids)
+    assert "tube_ring_case(load='dead', n_circ=16)" in [j for j, _, _ in b.suite_jobs(True)]

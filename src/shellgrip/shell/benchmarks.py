@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -35,6 +36,8 @@ class BenchmarkResult:
     n_nodes: int
     ndof: int
     seconds: float
+    #: why the benchmark produced no result (the exception it raised), or None
+    failure: str | None = None
 
     @property
     def error(self) -> float:
@@ -42,7 +45,7 @@ class BenchmarkResult:
 
     @property
     def passed(self) -> bool:
-        return abs(self.error) <= self.tolerance
+        return self.failure is None and abs(self.error) <= self.tolerance
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -184,9 +187,11 @@ def _reference_at(lam_end: float, table: dict):
                      f"reference values), got {lam_end}")
 
 
-def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
-    """Run the obstacle course; ``quick`` uses the coarse meshes of the tests (with their
-    coarse-mesh tolerances), otherwise the meshes quoted in docs/shell-formulation.md."""
+def suite_jobs(quick: bool = True) -> list[tuple]:
+    """The obstacle course as (job id, case function, keyword arguments); ``quick`` uses
+    the coarse meshes of the tests (with their coarse-mesh tolerances), otherwise the
+    meshes quoted in docs/shell-formulation.md.  The id (function and arguments) names a
+    job in a results file."""
     if quick:
         jobs = [
             (pinched_hemisphere_case, dict(n=16)),
@@ -217,13 +222,80 @@ def verification_suite(quick: bool = True, log=None) -> list[BenchmarkResult]:
             (gent_balloon_pressure_case, dict(level=2)),
         ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=96))
              for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
+    return [(f"{f.__name__}({', '.join(f'{k}={v!r}' for k, v in kw.items())})", f, kw)
+            for f, kw in jobs]
+
+
+def _read_results(path) -> dict:
+    """{job id: [BenchmarkResult]} of the finished jobs in a results file (JSON lines,
+    one object {"job", "rows"} per job; a job that failed is not finished).  A line that
+    is not such an object (e.g. cut off by a kill) is skipped."""
+    import json
+
+    done = {}
+    fields = {f for f in BenchmarkResult.__dataclass_fields__}
+    with open(path, encoding="utf-8") as fh:
+        for line in fh:
+            try:
+                rec = json.loads(line)
+                rows = [BenchmarkResult(**{k: v for k, v in r.items() if k in fields})
+                        for r in rec["rows"]]
+                job = rec["job"]
+            except (ValueError, TypeError, KeyError):
+                continue
+            if rows and all(r.failure is None for r in rows):
+                done[job] = rows
+    return done
+
+
+def verification_suite(quick: bool = True, log=None, results=None,
+                       only: str | None = None) -> list[BenchmarkResult]:
+    """Run the obstacle course (:func:`suite_jobs`) and return its rows in suite order.
+
+    Args:
+        quick: the coarse meshes (a few minutes) or the full ones (most of an hour).
+        log: callable taking one line of progress text per row, or None.
+        results: path of a JSON-lines results file: each job's rows are appended as soon
+            as it finishes, and jobs already finished there are not run again (a rerun
+            after a kill or a failure computes only what is missing).
+        only: run only the jobs whose id contains this text (e.g. ``"gent"``).
+
+    A benchmark that raises does not stop the suite: it gives one row with ``failure``
+    set (the exception), which never passes and is run again by the next rerun.
+    """
+    import json
+
+    jobs = suite_jobs(quick)
+    if only is not None:
+        jobs = [j for j in jobs if only in j[0]]
+        if not jobs:
+            raise ValueError(f"no benchmark job matches {only!r}; jobs: "
+                             + ", ".join(j for j, _, _ in suite_jobs(quick)))
+    done = _read_results(results) if results is not None and Path(results).exists() else {}
     out = []
-    for func, kw in jobs:
-        rows = func(**kw)
-        for r in rows if isinstance(rows, list) else [rows]:
+    for job, func, kw in jobs:
+        if job in done:
+            rows, tag = done[job], " (from the results file)"
+        else:
+            tag = ""
+            t0 = time.perf_counter()
+            try:
+                res = func(**kw)
+                rows = res if isinstance(res, list) else [res]
+            except Exception as exc:  # recorded as a failed row; the suite goes on
+                rows = [BenchmarkResult(job, math.nan, math.nan, 0.0, "", 0, 0,
+                                        time.perf_counter() - t0,
+                                        failure=f"{type(exc).__name__}: {exc}")]
+            if results is not None:
+                with open(results, "a", encoding="utf-8") as fh:
+                    fh.write(json.dumps({"job": job, "quick": quick,
+                                         "rows": [r.to_dict() for r in rows]},
+                                        allow_nan=True) + "\n")
+        for r in rows:
             if log is not None:
-                log(f"{r.benchmark}: {r.result:.6g} (ref {r.reference:.6g}, error "
-                    f"{100 * r.error:+.2f} %, {r.seconds:.1f} s)")
+                log(f"{r.benchmark}: FAILED, {r.failure}" if r.failure else
+                    f"{r.benchmark}: {r.result:.6g} (ref {r.reference:.6g}, error "
+                    f"{100 * r.error:+.2f} %, {r.seconds:.1f} s){tag}")
             out.append(r)
     return out
 
