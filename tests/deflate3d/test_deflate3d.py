@@ -146,6 +146,46 @@ def test_classification_of_runs_that_stop():
     assert m["regime"] == 1  # no contact: still the unresolved snap
 
 
+def test_a_run_that_stopped_with_its_cavity_closed_is_classified_on_its_stroke():
+    """Thick designs stop where the film lies on the whole shell (session 7: (0.1, 0.025)
+    at dVbar -0.815 with every film vertex within 5 % of contact): that is the end of
+    their stroke, classified from M_DC and M_CF up to there; a stop with part of the film
+    still off the shell stays undetermined, and so does a drop that came in contact."""
+    from shellgrip.analysis.deflate3d import CLOSED_FRACTION, final_metrics
+
+    opt = Deflate3DOptions()
+    ang = np.linspace(0, 2 * np.pi, 32, endpoint=False)
+    ring = np.stack([0.025 * np.cos(ang), 0.025 * np.sin(ang), 0 * ang], 1)
+    dv = np.linspace(0, -0.81, 82)
+    P = 1000 * dv ** 2
+    # the equator ovalises linearly to r1/r2 = 1.5 (M_CF about 0.2) or not at all
+    scale = 1 + 0.2 * dv[:, None] / dv[-1] * np.cos(2 * ang)[None]
+    oval = ring[None] * np.stack([scale, scale, np.ones_like(scale)], -1)
+    round_ = np.repeat(ring[None], dv.size, axis=0)
+    stop = "no convergence at t = 19.4 s with dt = dt_min"
+    gap = np.where(dv < -0.6, -1e-6, 1e-3)
+    closed = np.where(dv < -0.6, np.linspace(0, 1, dv.size), 0.0)
+    assert closed[-1] >= CLOSED_FRACTION
+    m = final_metrics(dv, P, round_, ring, opt, stop, gap=gap, on_shell=closed)
+    assert m["regime"] == 3 and "cavity closed at dVbar -0.810" in m["regime_name"]
+    m = final_metrics(dv, P, oval, ring, opt, stop, gap=gap, on_shell=closed)
+    assert m["regime"] == 2 and m["M_CF"] > 0.1
+    half = closed * 0.5
+    m = final_metrics(dv, P, oval, ring, opt, stop, gap=gap, on_shell=half)
+    assert m["regime"] == 0  # half the film still off the shell: not the end
+    m = final_metrics(dv, P, round_, ring, opt, "energy grows by 1 J in one step", gap=gap,
+                      on_shell=closed)
+    assert m["regime"] == 0  # an energy stop is never read
+    # a 30 % drop at dVbar -0.7, while in contact: contact chatter, not a snap
+    Pd = np.where(dv < -0.7, 0.7 * P, P)
+    m = final_metrics(dv, Pd, round_, ring, opt, stop, gap=gap, on_shell=closed)
+    assert m["regime"] == 0 and m["M_DC"] > 0.15
+    # the same drop before contact is a snap, whatever the end
+    m = final_metrics(dv, Pd, round_, ring, opt, stop, gap=np.full(dv.size, 1e-3),
+                      on_shell=closed)
+    assert m["regime"] == 1
+
+
 def test_cli_entry_rejects_bad_options_before_computing():
     from shellgrip.analysis.deflate3d import run_cli
 

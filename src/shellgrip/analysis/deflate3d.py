@@ -45,7 +45,15 @@ from shellgrip.shell.gripper import GripperMesh, GripperModel, gripper_model
 
 METHODS = ("dynamic", "static", "arclength")  # "arclength" is a name for "static"
 CSV_FIELDS = ("increment", "time_s", "dVbar", "P_Pa", "P_norm", "kinetic_J", "strain_J",
-              "iterations", "dt_s", "contact_gap_m", "contact_force_N")
+              "iterations", "dt_s", "contact_gap_m", "contact_force_N", "film_on_shell")
+
+#: a film vertex lies on the shell when its gap is below this fraction of the mid-surface
+#: distance (h + t) / 2 of two faces in contact (penalty contact overlaps them slightly)
+ON_SHELL_GAP = 0.1
+#: a run that stopped with at least this fraction of its film vertices on the shell has
+#: closed its cavity: the film lies on the whole shell and the stroke cannot go on (thick
+#: designs reach it before dVbar = -0.84; see :func:`final_metrics`)
+CLOSED_FRACTION = 0.95
 
 
 @dataclass(frozen=True)
@@ -197,6 +205,7 @@ class Deflation3D:
     model: object = None
     stability_lost_dVbar: float = math.nan
     contact_gap: np.ndarray | None = None
+    film_on_shell: np.ndarray | None = None
     energy_removed: float = 0.0
     energy_projections: int = 0
 
@@ -208,6 +217,14 @@ class Deflation3D:
             return math.nan
         hit = np.flatnonzero(self.contact_gap <= 0)
         return float(self.dVbar[hit[0]]) if hit.size else math.nan
+
+    @property
+    def cavity_closed(self) -> bool:
+        """The run stopped with its film on the shell (:data:`CLOSED_FRACTION` of the film
+        vertices within :data:`ON_SHELL_GAP` of contact): the cavity has closed."""
+        return bool(self.stopped is not None and self.film_on_shell is not None
+                    and self.film_on_shell.size
+                    and self.film_on_shell[-1] >= CLOSED_FRACTION)
 
     def final_points(self) -> np.ndarray:
         """(n, 3) deformed vertex positions at the last increment (m)."""
@@ -230,6 +247,9 @@ class Deflation3D:
             "onset_nonaxisym_dVbar": self.onset_nonaxisym_dVbar,
             "stability_lost_dVbar": self.stability_lost_dVbar,
             "contact_dVbar": self.contact_dVbar,
+            "film_on_shell_end": (float(self.film_on_shell[-1]) if self.film_on_shell is not
+                                  None and self.film_on_shell.size else math.nan),
+            "cavity_closed": self.cavity_closed,
             "P_max_Pa": float(np.max(self.P)) if self.P.size else math.nan,
             "dVbar_end": float(self.dVbar[-1]) if self.dVbar.size else math.nan,
             "completed": self.stopped is None, "stopped": self.stopped,
@@ -265,7 +285,8 @@ class _Checkpoint:
 
     def __init__(self, out: Path, design, options):
         self.path = Path(out) / "checkpoint.npz"
-        spec = json.dumps({"design": design.to_dict(), "options": repr(options)},
+        spec = json.dumps({"design": design.to_dict(), "options": repr(options),
+                           "format": 2},  # 2: readings carry the film-on-shell fraction
                           sort_keys=True, default=str)
         self.tag = hashlib.sha256(spec.encode()).hexdigest()
         self.last = -math.inf
@@ -444,7 +465,7 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     writer = _Writer(out, model, options.snapshot_dv)
     eq_ref = model.perfect_points[model.equator]
     rec = {"t": [], "dv": [], "P": [], "ke": [], "se": [], "it": [], "verr": [], "eq": [],
-           "gap": []}
+           "gap": [], "on_shell": []}
     E = design.shell.E
     p_scale = E * design.hbar ** 3
     rows: list = []  # the CSV rows, kept for the checkpoint
@@ -490,11 +511,12 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         rec["verr"].append(abs(V - target) / model.V0)
         x = model.points(u)
         rec["eq"].append(x[model.equator])
-        rec["gap"].append(float(film_shell_gap(x, model.mesh.triangles, model.part,
-                                               design.h, design.t).min()))
+        g = film_shell_gap(x, model.mesh.triangles, model.part, design.h, design.t)
+        rec["gap"].append(float(g.min()))
+        rec["on_shell"].append(float(np.mean(g <= ON_SHELL_GAP * 0.5 * (design.h + design.t))))
         row = [k, float(t), float(dv), float(P), float(P / p_scale), float(kin),
                float(se), it, float(dt), rec["gap"][-1],
-               float(model.contact_state(u)["force_N"])]
+               float(model.contact_state(u)["force_N"]), rec["on_shell"][-1]]
         rows.append(row)
         writer.row(row)
         writer.maybe_snapshot(k, t, dv, u, P)
@@ -536,7 +558,7 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     timings["linear_solve_and_other_s"] = t_path - sum(timer.t.values())
     arr = {k: np.array(v) for k, v in rec.items()}
     metrics = final_metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped,
-                            gap=arr["gap"])
+                            gap=arr["gap"], on_shell=arr["on_shell"])
     elapsed = time.perf_counter() - t_start
     files = dict(writer.files)
     res = Deflation3D(
@@ -548,7 +570,7 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         imperfection=seed.to_dict(), timings=timings, elapsed_s=elapsed, files=files,
         stopped=stopped, V0=model.V0, final_u=u_end, model=model,
         stability_lost_dVbar=diagnostics.get("stability_lost_dVbar", math.nan),
-        contact_gap=arr["gap"],
+        contact_gap=arr["gap"], film_on_shell=arr["on_shell"],
         energy_removed=float(diagnostics.get("energy_removed_J", 0.0)),
         energy_projections=int(diagnostics.get("energy_projections", 0)), **metrics)
     if out is not None:
@@ -590,9 +612,20 @@ def unresolved_snap_drop(P) -> float:
     return float((p[k] - p[k:].min()) / p[k])
 
 
-def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None) -> dict:
+def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None,
+                  on_shell=None) -> dict:
     """Regime metrics of a finished or stopped run (``stopped``: the stop message or None;
-    ``gap``: (K,) smallest film-shell gap per reading, m, or None).
+    ``gap``: (K,) smallest film-shell gap per reading, m, or None; ``on_shell``: (K,)
+    fraction of the film vertices on the shell per reading, or None).
+
+    A run that stopped with its cavity closed (the last reading has
+    :data:`CLOSED_FRACTION` of the film on the shell) has reached the end of its stroke:
+    the film lies on the whole shell and no volume is left to withdraw (thick designs get
+    there before dVbar = -0.84: about 1 - 1.5 (hbar + tbar), a thin-layer estimate; the
+    session-7 runs of (0.1, 0.025) and (0.094, 0.03) stopped at -0.815 and -0.818 with
+    100 % of the film within 5 % of contact).  It is classified on the stroke up to there
+    (M_DC, M_CF at the stop), unless its largest drop came in contact (the readings
+    chatter there) and would make it destructive.
 
     A run stopped by the integrator's energy check (:data:`ENERGY_STOP`) stopped in a
     numerical instability -- energy from nothing, not a snap, which only releases strain
@@ -620,6 +653,20 @@ def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None) -> 
         m["regime_name"] = (f"undetermined (run stopped at dVbar {reached:.3f}: the integrator "
                             f"gained energy; up to there M_DC {m['M_DC']:.3g}, M_CF "
                             f"{m['M_CF']:.3g})")
+    elif (m["regime"] == 0 and stopped is not None and on_shell is not None
+          and len(on_shell) == len(P) and len(P) and on_shell[-1] >= CLOSED_FRACTION
+          and math.isfinite(m["M_DC"]) and math.isfinite(m["M_CF"])):
+        reg = regimes.classify(m["M_DC"], m["M_CF"], options.dc_threshold,
+                               options.cf_threshold)
+        drop_in_contact = False
+        if reg is regimes.Regime.DESTRUCTIVE and gap is not None and len(gap) == len(P):
+            k = int(np.argmin(np.abs(np.asarray(dv) - m["onset"].dVbar)))
+            drop_in_contact = bool(np.asarray(gap)[k] <= 0)
+        if not drop_in_contact:
+            m["regime"] = int(reg)
+            m["regime_name"] = (f"{reg.label} (cavity closed at dVbar {float(dv[-1]):.3f}: "
+                                f"{100 * on_shell[-1]:.0f} % of the film on the shell; "
+                                f"classified on the stroke up to there)")
     return m
 
 

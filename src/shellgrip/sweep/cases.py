@@ -187,8 +187,9 @@ def shell_case(design, settings: SweepSettings) -> dict:
     ``settings.options`` are further ``Deflate3DOptions`` fields.  A run that stops before
     the end of the stroke raises :class:`CaseStopped` (its metrics would describe a partial
     stroke; they are kept in the row's details as ``partial``) -- unless deflate3d
-    classified it anyway (stopped in a snap: destructive, ``onset_method`` "snap_unresolved",
-    ``details.stopped`` says where).  Raises
+    classified it anyway (stopped in a snap: destructive, ``onset_method`` "snap_unresolved";
+    or stopped with its cavity closed, the film on the shell: classified on the stroke up
+    to there, ``details.cavity_closed``; ``details.stopped`` says where).  Raises
     SolverUnavailable when this installation has no 3D deflation: no 3D result is ever
     made up.
     """
