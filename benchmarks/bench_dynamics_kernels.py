@@ -19,8 +19,14 @@
    reconstruction V max(w, 0) V^T as the three-operand einsum it was until session 6
    against the batched matmul it is now (the eigen-decomposition itself is common to
    both and left out).
+4. The element Hessians of the gripper's two material groups (``element_hessians``,
+   best of 5) with the batch shape of session 7 (``shellgrip.shell.gripper.GROUP_CHUNK``
+   = 64 elements per kernel call, at most 63 padded per group) against the former
+   next-power-of-two batch per group (352 + 260 triangles at N = 32 ran as 512 + 512);
+   columns: elements computed including the padding, time, time per computed element,
+   largest difference.
 
-Prints two tables; times are wall seconds on the machine it runs on.
+Prints four tables; times are wall seconds on the machine it runs on.
 """
 
 from __future__ import annotations
@@ -51,12 +57,23 @@ def _by_matmul(V, w):
     return (V * w[..., None, :]) @ np.swapaxes(V, -1, -2)
 
 
+def _power_of_two_batch(m: int) -> int:
+    """The gripper's batch size per material group until session 7."""
+    return min(2048, 1 << max(int(np.ceil(np.log2(max(m, 1)))), 6))
+
+
+def _computed(model) -> int:
+    """Elements the kernels evaluate per call, padding included."""
+    return sum(len(el) for chunks in model.shell._group_chunks for el, _, _ in chunks)
+
+
 def main(levels):
+    import shellgrip.shell.gripper as gripper
     from shellgrip.design import GripperDesign
     from shellgrip.shell.gripper import GripperMesh, gripper_model
     from shellgrip.solvers.linear import factorize, single_threaded_blas
 
-    lu_rows, int_rows, psd_rows = [], [], []
+    lu_rows, int_rows, psd_rows, chunk_rows = [], [], [], []
     with single_threaded_blas():
         for n in levels:
             m = gripper_model(GripperDesign(), GripperMesh.from_level(n))
@@ -96,6 +113,20 @@ def main(levels):
             same = np.abs(_by_einsum(V, wp) - _by_matmul(V, wp)).max()
             psd_rows.append((n, len(ke), t_es, t_mm, same / np.abs(ke).max()))
 
+            d = m.full(u)
+            t_now = best(5, m.shell.element_hessians, d)
+            now_size = gripper._chunk_size
+            gripper._chunk_size = _power_of_two_batch
+            try:
+                m_old = gripper_model(GripperDesign(), GripperMesh.from_level(n))
+                ke_old = m_old.shell.element_hessians(d)  # compile
+                t_pow = best(5, m_old.shell.element_hessians, d)
+            finally:
+                gripper._chunk_size = now_size
+            diff = np.abs(ke_old - ke).max() / np.abs(ke).max()
+            chunk_rows.append((n, m.mesh.n_triangles, _computed(m_old), t_pow, _computed(m),
+                               t_now, diff))
+
     print("| N | free DOFs | Keff nnz | splu default pivoting: fill | time (s) | residual "
           "| factorize: fill | time (s) | residual |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -112,6 +143,12 @@ def main(levels):
     print("|---|---|---|---|---|")
     for r in psd_rows:
         print(f"| {r[0]} | {r[1]} | {r[2]:.4f} | {r[3]:.4f} | {r[4]:.1e} |")
+    print("\n| N | triangles | power-of-two batches: computed | time (s) | ms / element "
+          "| 64-element batches: computed | time (s) | ms / element | difference / max |H| |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in chunk_rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {1e3 * r[3] / r[2]:.3f} | {r[4]} | "
+              f"{r[5]:.4f} | {1e3 * r[5] / r[4]:.3f} | {r[6]:.1e} |")
 
 
 if __name__ == "__main__":

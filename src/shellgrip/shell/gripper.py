@@ -108,10 +108,17 @@ def batched_kernels(density, scale: float = 1.0):
             jax.jit(jax.vmap(jax.jacfwd(grad))))
 
 
+#: elements per kernel call of the gripper's material groups: one batch shape, so each
+#: kernel compiles once (the persistent compilation cache serves it to later runs), and
+#: at most 63 padded elements per group.  The element cost is the same per element from
+#: 64 to 512 per call; the former next-power-of-two batches (352 -> 512, 260 -> 512 at
+#: N = 32) spent 40 % of the element-Hessian time on padding
+#: (benchmarks/bench_dynamics_kernels.py)
+GROUP_CHUNK = 64
+
+
 def _chunk_size(m: int) -> int:
-    # fixed power-of-two batch sizes: each kernel compiles for few shapes, and the
-    # persistent compilation cache serves them to later runs
-    return min(2048, 1 << max(int(np.ceil(np.log2(max(m, 1)))), 6))
+    return GROUP_CHUNK
 
 
 @dataclass(frozen=True, eq=False)
