@@ -325,3 +325,47 @@ def test_backtracking_leaves_monotone_newton_steps_alone():
     np.testing.assert_array_equal(np.ravel(runs[0].u), np.ravel(runs[1].u))
     with pytest.raises(ValueError, match="max_backtracks"):
         DynamicsOptions(max_backtracks=-1)
+
+
+def _bistable_counted(newton, with_force):
+    # a bistable spring m u'' + k u (u^2 - a^2) = 0 released at 0.1 a: it falls into a
+    # well through the hump (a tangent that changes sign); counts tangent evaluations
+    m, k, a = 1.0, 4.0e6, 0.01
+    calls = {"tangent": 0, "force": 0}
+
+    def force(u):
+        calls["force"] += 1
+        return k * u * (u * u - a * a)
+
+    def internal(u):
+        calls["tangent"] += 1
+        K = k * (3 * u * u - a * a)
+        return k * u * (u * u - a * a), K, np.maximum(K, 0.0)
+
+    o = DynamicsOptions(t_end=0.05, dt_initial=1e-3, dt_min=1e-5, dt_max=1e-3, alpha=-0.05,
+                        rayleigh_beta=0.01, damping_tangent="step_start", grow=1.0,
+                        rtol=1e-10, atol=1e-12, newton=newton)
+    system = DynamicsSystem(mass=np.array([m]), internal=internal,
+                            force=force if with_force else None)
+    return integrate(system, np.array([0.1 * a]), o), calls
+
+
+def test_iterates_without_their_tangent_and_modified_newton_follow_the_same_path():
+    # the same run (to the Newton tolerance) with: the tangent at every iterate (no
+    # force function given: exactly the integrator as it was); converging iterates
+    # evaluated without their tangent; modified Newton -- each with fewer tangents
+    ref, c_ref = _bistable_counted("full", False)
+    lazy, c_lazy = _bistable_counted("full", True)
+    mod, c_mod = _bistable_counted("modified", True)
+    assert c_ref["force"] == 0
+    for res in (lazy, mod):
+        assert res.stopped is None and len(res.t) == len(ref.t)
+        np.testing.assert_allclose(np.ravel(res.u), np.ravel(ref.u), rtol=0, atol=1e-9 * 0.01)
+    assert c_mod["tangent"] < c_lazy["tangent"] < c_ref["tangent"]
+    # the converging iterate of every step is evaluated without its tangent
+    steps = len(ref.t) - 1
+    assert c_ref["tangent"] - c_lazy["tangent"] == steps
+    with pytest.raises(ValueError, match="newton"):
+        DynamicsOptions(newton="quasi")
+    with pytest.raises(ValueError, match="modified_contraction"):
+        DynamicsOptions(modified_contraction=1.0)

@@ -111,6 +111,10 @@ class Deflate3DOptions:
             for this quasi-static run, not physics; the energy removed is reported as
             ``energy_removed_J`` and as a fraction of the largest strain energy); "stop":
             stop the run there (regime undetermined; default).
+        newton: dynamic: "full" Newton (the tangent at every iterate that takes a
+            correction; the converging iterate is evaluated without it) or "modified"
+            (the factorised tangent is kept while each correction cuts the residual by
+            4x; ``shellgrip.solvers.dynamics.DynamicsOptions.newton``).
     """
 
     to: float = 0.84
@@ -141,6 +145,7 @@ class Deflate3DOptions:
     contact_stiffness: float | None = None
     energy_tol: float | None = 0.02
     energy_excess: str = "stop"
+    newton: str = "full"
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -160,6 +165,8 @@ class Deflate3DOptions:
         if self.energy_excess not in ("stop", "project"):
             raise ValueError(f"energy_excess must be 'stop' or 'project', got "
                              f"{self.energy_excess!r}")
+        if self.newton not in ("full", "modified"):
+            raise ValueError(f"newton must be 'full' or 'modified', got {self.newton!r}")
 
 
 @dataclass(frozen=True)
@@ -422,7 +429,8 @@ def build_model(design, options: Deflate3DOptions):
 
 class _Timer:
     def __init__(self):
-        self.t = {"assembly_s": 0.0, "volume_s": 0.0, "energy_s": 0.0, "output_s": 0.0}
+        self.t = {"assembly_s": 0.0, "force_s": 0.0, "volume_s": 0.0, "energy_s": 0.0,
+                  "output_s": 0.0}
 
     def wrap(self, key, func):
         def f(*a):
@@ -743,6 +751,7 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
                             internal=timer.wrap("assembly_s", (
                                 internal_psd if o.damping_stiffness == "psd"
                                 else model.internal)),
+                            force=timer.wrap("force_s", model.internal_force),
                             energy=timer.wrap("energy_s", model.potential_energy)
                             if o.energy_tol is not None else None,
                             constraint=timer.wrap("volume_s", constraint))
@@ -755,7 +764,7 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
                            # the work of the pressure scale over 1 % of the stroke: the
                            # floor of the reference energy near the start
                            energy_scale=d.shell.E * d.hbar ** 3 * V0 * 0.01,
-                           energy_excess=o.energy_excess)
+                           energy_excess=o.energy_excess, newton=o.newton)
     u0 = np.zeros(model.n_free)
     if restart is None:
         log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)

@@ -352,6 +352,17 @@ class PenaltyContact:
         _, e, _, _ = self._evaluate(x, 0)
         return 0.0 if e is None else float(np.sum(e))
 
+    def forces(self, x: np.ndarray) -> np.ndarray:
+        """Gradient (3 n,) N of the contact energy at ``x`` (n, 3), without the Hessian
+        (the first item of :meth:`forces_and_stiffness`)."""
+        n3 = 3 * len(x)
+        verts, g, _, _ = self._evaluate(x, 1)
+        if g is None:
+            return np.zeros(n3)
+        nd = verts.shape[1] * 3
+        dofs = (3 * verts[:, :, None] + np.arange(3)).reshape(-1, nd)
+        return np.bincount(dofs.ravel(), g.ravel(), minlength=n3)
+
     def forces_and_stiffness(self, x: np.ndarray, psd: bool | str = False):
         """(gradient (3 n,) N, Hessian (3 n, 3 n) CSR N/m, summary dict) at ``x`` (n, 3);
         with ``psd`` a fourth item, the same assembly of each pair's Hessian with its

@@ -392,6 +392,15 @@ class GripperModel:
 
         return f, K, (damping_stiffness if damping == "deferred" else damping_stiffness())
 
+    def internal_force(self, u_free) -> np.ndarray:
+        """The force of :meth:`internal` (n_free,) without the tangent (shell gradient
+        plus contact forces): about 1/20 of its cost (the element Hessians are the rest)."""
+        d = self.full(u_free)
+        f = self.shell.gradient(d)[self.shell.free]
+        if self.contact is not None:
+            f = f + self._vertex_selector @ self.contact.forces(self.shell.deformed_points(d))
+        return f
+
     def contact_state(self, u_free) -> dict:
         """Contact summary at ``u_free``: ``pairs``, ``max_overlap_m``, ``force_N``
         (zeros without contact), and ``energy_J``."""

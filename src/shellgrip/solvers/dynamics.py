@@ -66,6 +66,14 @@ class DynamicsOptions:
     # of the Newton matrix); "step_start": C = beta K_t(u_n), frozen over the step, so the
     # Newton matrix is exact (quadratic convergence also at the velocities of a snap)
     damping_tangent: str = "current"
+    # Newton matrix: "full" -- the tangent at every iterate; "modified" -- the tangent is
+    # kept (and its factorisation reused) while each correction cuts the residual by at
+    # least ``modified_contraction``, and formed again at the iterate where one does not.
+    # With DynamicsSystem.force (the internal force without its tangent) and the frozen
+    # damping tangent, iterates whose tangent is not needed are evaluated without it (the
+    # tangent is most of the cost of an evaluation), in both modes.
+    newton: str = "full"
+    modified_contraction: float = 0.25
     grow: float = 1.5
     cut: float = 0.25
     # step acceptance by the energy balance (needs DynamicsSystem.energy): a converged step
@@ -107,6 +115,11 @@ class DynamicsOptions:
         if self.damping_tangent not in ("current", "step_start"):
             raise ValueError("damping_tangent must be 'current' or 'step_start', got "
                              f"{self.damping_tangent!r}")
+        if self.newton not in ("full", "modified"):
+            raise ValueError(f"newton must be 'full' or 'modified', got {self.newton!r}")
+        if not (0 < self.modified_contraction < 1):
+            raise ValueError(f"modified_contraction must lie in (0, 1), got "
+                             f"{self.modified_contraction!r}")
 
 
 def _resolved(C):
@@ -134,10 +147,14 @@ class DynamicsSystem:
         constraint: (u, t) -> (g, dg (n,), d2g (n, n) or None): a scalar constraint
             g(u, t) = 0 with multiplier lam (optional).
         fixed: indices of DOFs held at their initial value.
+        force: u -> f_int (n,), the internal force of ``internal`` without its tangent
+            (optional: where it is cheaper, the integrator evaluates iterates whose
+            tangent it does not need with it; needs ``damping_tangent = "step_start"``).
     """
 
     mass: np.ndarray
     internal: Callable
+    force: Callable | None = None
     energy: Callable | None = None
     external: Callable | None = None
     constraint: Callable | None = None
@@ -188,7 +205,16 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     gamma = 0.5 - alpha
     beta_nm = 0.25 * (1.0 - alpha) ** 2
 
-    def forces(u, t, lam):
+    lazy = frozen_damping and system.force is not None
+    modified = o.newton == "modified"
+
+    def forces(u, t, lam, tangent=True):
+        if not tangent:
+            f = system.force(u)
+            fe = system.external(t) if system.external is not None else 0.0
+            g, dg, d2g = (system.constraint(u, t) if system.constraint is not None
+                          else (0.0, None, None))
+            return f, None, None, fe, g, dg, d2g
         out = system.internal(u)
         f, K = out[0], _as_sparse(out[1])
         C = out[2] if len(out) > 2 else K  # the damping stiffness
@@ -254,14 +280,15 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         dt, dissipated = float(restart["dt"]), float(restart["dissipated"])
         step = int(restart["step"])
 
-    def evaluate(u1, lam1, state):
+    def evaluate(u1, lam1, state, tangent=True):
         # the HHT residual of a step from ``state`` (its start: u, v, a, dt, t1, the damping
         # stiffness and force there, f - lam dg - f_ext there) at the iterate (u1, lam1),
-        # with what the Newton matrix and the step's bookkeeping need
+        # with what the Newton matrix and the step's bookkeeping need (K1, C1 None when
+        # evaluated without the tangent)
         u, v, a, dt, t1, C_n, damping_n, rest_n = state
         a1 = (u1 - u - dt * v - dt * dt * (0.5 - beta_nm) * a) / (beta_nm * dt * dt)
         v1 = v + dt * ((1 - gamma) * a + gamma * a1)
-        f1, K1, C1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1)
+        f1, K1, C1, fe1, g1, dg1, d2g1 = forces(u1, t1, lam1, tangent or not lazy)
         cforce1 = lam1 * dg1 if dg1 is not None else 0.0
         damp1 = o.rayleigh_beta * ((C_n if frozen_damping else C1) @ v1)
         r = (m * a1 + (1 + alpha) * (damp1 + f1 - cforce1 - fe1)
@@ -286,6 +313,10 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         cforce_n = lam * dg_n if dg_n is not None else 0.0
         state = (u, v, a, dt, t1, C_n, damping_n, f_n - cforce_n - fe_n)
         ev = evaluate(u1, lam1, state)
+        tan = ev  # the evaluation whose tangent the Newton matrix was formed with
+        solve = None  # the factorised Newton matrix
+        stale = False  # the Newton matrix is from an earlier iterate (modified Newton)
+        tangents = 0  # Newton matrices formed in this step
         search = False  # backtracking: on once a full Newton step failed to lower |r|
         for it in range(1, o.max_iterations + 1):
             u1, lam1, a1, v1, f1, K1, C1, fe1, g1, dg1, d2g1, damp1, r, rn = ev
@@ -298,21 +329,28 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                     break
             if not math.isfinite(rn):
                 break
-            c_a = 1.0 / (beta_nm * dt * dt)
-            c_v = gamma / (beta_nm * dt)
-            Kd = C_n if frozen_damping else C1
-            Keff = (sp.diags(m * c_a) + (1 + alpha) * (K1 + o.rayleigh_beta * c_v * Kd))
-            if system.constraint is not None and d2g1 is not None:
-                Keff = Keff - (1 + alpha) * lam1 * _as_sparse(d2g1)
-            Kff = _as_sparse(Keff).tocsc()[free][:, free]
-            try:
-                # symmetric SuperLU with diagonal pivots, checked by the residual (threshold
-                # pivoting on a poor solve): the default partial pivoting fills an N = 32
-                # gripper's Keff (1815 DOFs) to 2.8e6 entries, 0.475 s per factorisation,
-                # against 5.4e5 and 0.030 s (benchmarks/bench_dynamics_kernels.py)
-                solve = factorize(Kff)
-            except (RuntimeError, SingularMatrixError):
-                break
+            if solve is None or not (modified and stale):
+                if K1 is None:  # evaluated without its tangent: form it here
+                    ev = evaluate(u1, lam1, state)
+                    u1, lam1, a1, v1, f1, K1, C1, fe1, g1, dg1, d2g1, damp1, r, rn = ev
+                c_a = 1.0 / (beta_nm * dt * dt)
+                c_v = gamma / (beta_nm * dt)
+                Kd = C_n if frozen_damping else C1
+                Keff = (sp.diags(m * c_a) + (1 + alpha) * (K1 + o.rayleigh_beta * c_v * Kd))
+                if system.constraint is not None and d2g1 is not None:
+                    Keff = Keff - (1 + alpha) * lam1 * _as_sparse(d2g1)
+                Kff = _as_sparse(Keff).tocsc()[free][:, free]
+                try:
+                    # symmetric SuperLU with diagonal pivots, checked by the residual
+                    # (threshold pivoting on a poor solve): the default partial pivoting
+                    # fills an N = 32 gripper's Keff (1815 DOFs) to 2.8e6 entries, 0.475 s
+                    # per factorisation, against 5.4e5 and 0.030 s
+                    # (benchmarks/bench_dynamics_kernels.py)
+                    solve = factorize(Kff)
+                except (RuntimeError, SingularMatrixError):
+                    break
+                tan, stale = ev, False
+                tangents += 1
             du = np.zeros(n)
             if system.constraint is None:
                 du[free] = solve(-r[free])
@@ -328,7 +366,14 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 du[free] = x1 + dlam * x2
             if not np.all(np.isfinite(du)):
                 break
-            trial = evaluate(u1 + du, lam1 + dlam, state)
+            # the tangent at the trial is needed only for a full Newton step from it
+            trial = evaluate(u1 + du, lam1 + dlam, state, tangent=False)
+            if stale and trial[-1] > o.modified_contraction * rn:
+                # the kept matrix no longer contracts well enough: form the tangent at
+                # the current iterate and take the correction again (next iteration)
+                solve, stale = None, False
+                continue
+            stale = modified
             if not search and it > 1 and trial[-1] >= rn and o.max_backtracks > 0:
                 search = True
             if search:
@@ -342,7 +387,8 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                     if trial[-1] < (1.0 - 1e-4 * frac) * rn:
                         break
                     frac *= 0.5
-                    trial = evaluate(u1 + frac * du, lam1 + frac * dlam, state)
+                    trial = evaluate(u1 + frac * du, lam1 + frac * dlam, state,
+                                     tangent=False)
             ev = trial
             u1 = ev[0]
             # a correction at round-off level also ends the iteration (residual floor) --
@@ -427,13 +473,19 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         work += w_step
         U_n = U_1
         u, v, a, lam, t = u1, v1, a1, lam1, t1
-        f_n, C_n, fe_n, dg_n = f1, _resolved(C1), fe1, dg1
+        # the damping stiffness of the next step: at the converged state, or where it was
+        # evaluated without its tangent, at the last iterate with one (one small Newton
+        # correction away: a frozen numerical damping, not a physical quantity)
+        f_n, C_n, fe_n, dg_n = f1, _resolved(C1 if C1 is not None else tan[6]), fe1, dg1
         damping_n = damp1
         step += 1
         if step % keep_every == 0 or t >= o.t_end - 1e-12:
             record(it, dissipated)
         dt_step = dt
-        if it <= o.easy_iterations:
+        # an easy step: few Newton iterations, or with modified Newton (whose iterations
+        # are cheap and contract linearly) one matrix and twice as many
+        if it <= o.easy_iterations or (modified and tangents <= 1
+                                       and it <= 2 * o.easy_iterations):
             dt = min(o.dt_max, dt * o.grow)
         if on_step is not None:
             info = {"step": step, "t": t, "dt": dt_step, "iterations": it, "lam": lam,
