@@ -2,6 +2,7 @@
 docs/deflation.md.  Heavy: run by hand, e.g.
 
     python benchmarks/bench_deflate3d.py timing --levels 16 24 32
+    python benchmarks/bench_deflate3d.py newton --levels 16 32 [--designs 0.052,0.048 ...]
     python benchmarks/bench_deflate3d.py mesh --levels 16 24 32
     python benchmarks/bench_deflate3d.py imperfection --level 24
     python benchmarks/bench_deflate3d.py map --level 16
@@ -26,15 +27,17 @@ import numpy as np
 OUT = Path(__file__).resolve().parent / "out" / "deflate3d"
 
 
-def _run(hbar=0.052, tbar=0.048, level=16, amp=0.01, method="dynamic", to=0.84, tag=None):
+def _run(hbar=0.052, tbar=0.048, level=16, amp=0.01, method="dynamic", to=0.84, tag=None,
+         newton="full"):
     from shellgrip.analysis.deflate3d import Deflate3DOptions, deflate3d
     from shellgrip.design import GripperDesign
     from shellgrip.shell.gripper import GripperMesh
 
     d = GripperDesign.from_normalized(hbar, tbar)
     opt = Deflate3DOptions(to=to, method=method, mesh=GripperMesh.from_level(level),
-                           imperfection=amp)
-    tag = tag or f"h{hbar:.3f}_t{tbar:.3f}_N{level}_a{amp:g}_{method}"
+                           imperfection=amp, newton=newton)
+    tag = tag or (f"h{hbar:.3f}_t{tbar:.3f}_N{level}_a{amp:g}_{method}"
+                  + ("" if newton == "full" else f"_{newton}"))
     return deflate3d(d, opt, out=OUT / tag, progress=False)
 
 
@@ -45,6 +48,7 @@ def _row(res) -> dict:
             "M_CF": s["M_CF"], "onset_dVbar": s["onset_dVbar"], "onset_P_Pa": s["onset_P_Pa"],
             "onset_method": s["onset_method"], "nonaxisym_dVbar": s["onset_nonaxisym_dVbar"],
             "increments": s["increments"], "completed": s["completed"],
+            "iterations": int(np.sum(res.iterations)), "M_CF_max": s["M_CF_max"],
             "KE/SE_max": s["kinetic_to_strain_max"], "elapsed_s": s["elapsed_s"],
             **{k: v for k, v in s["timings_s"].items()}}
 
@@ -67,6 +71,24 @@ def timing(levels):
         x = np.log([r["free_dofs"] for r in rows])
         y = np.log([r["elapsed_s"] for r in rows])
         print(f"time ~ DOFs^{np.polyfit(x, y, 1)[0]:.2f}")
+    return rows
+
+
+def newton(levels, designs):
+    """Full against modified Newton in the dynamic path (DynamicsOptions.newton): the same
+    designs and meshes run both ways, one after the other in this process."""
+    rows = []
+    for hbar, tbar in designs:
+        for n in levels:
+            for mode in ("full", "modified"):
+                r = _row(_run(hbar=hbar, tbar=tbar, level=n, newton=mode))
+                r["newton"] = mode
+                rows.append(r)
+                print(f"[newton] {hbar} {tbar} N={n} {mode}: {r['elapsed_s']:.1f} s, "
+                      f"regime {r['regime']}", flush=True)
+    _print(rows, ["hbar", "tbar", "n_circ", "free_dofs", "newton", "regime", "M_DC", "M_CF",
+                  "M_CF_max", "onset_dVbar", "increments", "iterations", "completed",
+                  "elapsed_s", "assembly_s", "force_s"])
     return rows
 
 
@@ -202,8 +224,10 @@ def prebuckling(meshes, crease="joint", rigid=False):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("what", choices=["timing", "mesh", "imperfection", "map", "axisym",
-                                    "prebuckling"])
+    p.add_argument("what", choices=["timing", "newton", "mesh", "imperfection", "map",
+                                    "axisym", "prebuckling"])
+    p.add_argument("--designs", nargs="*", default=["0.052,0.048"],
+                   help="newton: HBAR,TBAR per design")
     p.add_argument("--meshes", nargs="*", default=["16,4,4", "32,8,8"],
                    help="prebuckling: n_circ,n_merid,n_film per 3D mesh")
     p.add_argument("--crease", default="joint", choices=["joint", "tan"])
@@ -216,7 +240,9 @@ def main():
     p.add_argument("--to", type=float, default=0.2)
     a = p.parse_args()
     t0 = time.perf_counter()
+    designs = [tuple(float(v) for v in d.split(",")) for d in a.designs]
     rows = {"timing": lambda: timing(a.levels), "mesh": lambda: mesh(a.levels),
+            "newton": lambda: newton(a.levels, designs),
             "imperfection": lambda: imperfection(a.level),
             "map": lambda: design_map(a.level, a.method, a.only),
             "axisym": lambda: axisym(a.levels, a.to),

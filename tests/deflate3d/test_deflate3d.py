@@ -173,9 +173,13 @@ def test_a_run_that_stopped_with_its_cavity_closed_is_classified_on_its_stroke()
     half = closed * 0.5
     m = final_metrics(dv, P, oval, ring, opt, stop, gap=gap, on_shell=half)
     assert m["regime"] == 0  # half the film still off the shell: not the end
-    m = final_metrics(dv, P, round_, ring, opt, "energy grows by 1 J in one step", gap=gap,
+    # an energy stop at the end: the readings are accepted steps, the gaining one is not
+    m = final_metrics(dv, P, oval, ring, opt, "energy grows by 1 J in one step", gap=gap,
                       on_shell=closed)
-    assert m["regime"] == 0  # an energy stop is never read
+    assert m["regime"] == 2 and "gained energy" in m["regime_name"]
+    m = final_metrics(dv, P, oval, ring, opt, "energy grows by 1 J in one step", gap=gap,
+                      on_shell=half)
+    assert m["regime"] == 0 and "undetermined" in m["regime_name"]
     # a 30 % drop at dVbar -0.7, while in contact: contact chatter, not a snap
     Pd = np.where(dv < -0.7, 0.7 * P, P)
     m = final_metrics(dv, Pd, round_, ring, opt, stop, gap=gap, on_shell=closed)

@@ -633,7 +633,9 @@ def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None,
     session-7 runs of (0.1, 0.025) and (0.094, 0.03) stopped at -0.815 and -0.818 with
     100 % of the film within 5 % of contact).  It is classified on the stroke up to there
     (M_DC, M_CF at the stop), unless its largest drop came in contact (the readings
-    chatter there) and would make it destructive.
+    chatter there) and would make it destructive -- also where the integrator's energy
+    check stopped it (session 7: (0.075, 0.09) closed at -0.815 with M_CF 0.99, then a step
+    gained energy): its readings are accepted steps; the rejected one is not among them.
 
     A run stopped by the integrator's energy check (:data:`ENERGY_STOP`) stopped in a
     numerical instability -- energy from nothing, not a snap, which only releases strain
@@ -661,7 +663,9 @@ def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None,
         m["regime_name"] = (f"undetermined (run stopped at dVbar {reached:.3f}: the integrator "
                             f"gained energy; up to there M_DC {m['M_DC']:.3g}, M_CF "
                             f"{m['M_CF']:.3g})")
-    elif (m["regime"] == 0 and stopped is not None and on_shell is not None
+    # the readings are accepted steps (a step that gains energy is not one), so a run that
+    # stopped either way with its cavity closed is read on them
+    if (m["regime"] == 0 and stopped is not None and on_shell is not None
           and len(on_shell) == len(P) and len(P) and on_shell[-1] >= CLOSED_FRACTION
           and math.isfinite(m["M_DC"]) and math.isfinite(m["M_CF"])):
         reg = regimes.classify(m["M_DC"], m["M_CF"], options.dc_threshold,
@@ -674,7 +678,9 @@ def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None,
             m["regime"] = int(reg)
             m["regime_name"] = (f"{reg.label} (cavity closed at dVbar {float(dv[-1]):.3f}: "
                                 f"{100 * on_shell[-1]:.0f} % of the film on the shell; "
-                                f"classified on the stroke up to there)")
+                                f"classified on the stroke up to there"
+                                + ("; the last step gained energy" if energy_stop else "")
+                                + ")")
     return m
 
 
