@@ -255,19 +255,24 @@ def test_energy_check_leaves_a_smooth_oscillator_alone():
     assert res.energy_rejections == 0 and res.t[-1] == pytest.approx(1.0)
 
 
-def test_restart_from_a_step_state_continues_exactly():
+@pytest.mark.parametrize("newton,with_force", [("full", False), ("full", True),
+                                               ("modified", True)])
+def test_restart_from_a_step_state_continues_exactly(newton, with_force):
     # stop after 12 steps, continue from the reported state: the same trajectory as one run
-    # (frozen damping tangent, whose damping force depends on the previous step's K)
+    # (frozen damping tangent, whose damping force depends on the previous step's K -- with
+    # a force function, on the K of the step's last iterate with a tangent)
     k = 50.0
 
     def internal(u):
         return k * u + 40.0 * u**3, np.diag(k + 120.0 * u**2)
 
     sys_ = DynamicsSystem(mass=np.array([2.0, 1.0]), internal=internal,
+                          force=(lambda u: k * u + 40.0 * u**3) if with_force else None,
                           energy=lambda u: float(0.5 * k * u @ u + 10.0 * np.sum(u**4)),
                           external=lambda t: np.array([3.0 * t, -1.0]))
     opts = DynamicsOptions(t_end=1.0, dt_initial=0.01, dt_max=0.05, alpha=-0.1,
-                           damping_tangent="step_start", energy_tol=0.05, rtol=1e-12)
+                           damping_tangent="step_start", energy_tol=0.05, rtol=1e-12,
+                           newton=newton)
     whole = integrate(sys_, np.zeros(2), opts)
     saved = {}
 

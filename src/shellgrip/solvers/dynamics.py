@@ -238,6 +238,12 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         lam = float(lam0)
         t = 0.0
     f_n, _, C_n, fe_n, _, dg_n, _ = forces(u, t, lam)
+    # the state the frozen damping stiffness is formed at (the last iterate with a tangent
+    # of the previous step, see the acceptance below; a restart carries it)
+    u_damping = (np.array(restart["u_damping"], dtype=float)
+                 if restart is not None and "u_damping" in restart else u)
+    if u_damping is not u:
+        C_n = forces(u_damping, t, lam)[2]
     C_n = _resolved(C_n)
     # the damping force at t_n (with a frozen damping tangent it was formed with the
     # previous step's K, so a restart takes it from the saved state)
@@ -477,6 +483,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         # evaluated without its tangent, at the last iterate with one (one small Newton
         # correction away: a frozen numerical damping, not a physical quantity)
         f_n, C_n, fe_n, dg_n = f1, _resolved(C1 if C1 is not None else tan[6]), fe1, dg1
+        u_damping = u1 if C1 is not None else tan[0]
         damping_n = damp1
         step += 1
         if step % keep_every == 0 or t >= o.t_end - 1e-12:
@@ -493,6 +500,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                     "restart": {"u": u, "v": v, "a": a, "lam": lam, "t": t, "dt": dt,
                                 "step": step, "dissipated": dissipated, "work": work,
                                 "scale": scale, "damping": damping_n,
+                                "u_damping": u_damping,
                                 "energy_removed": res.energy_removed,
                                 "energy_projections": res.energy_projections}}
             if on_step(info) is False:
