@@ -210,6 +210,11 @@ def test_cli_entry_rejects_bad_options_before_computing():
                 log=None, energy_excess="ignore")
     with pytest.raises(ValueError, match="energy_excess"):
         Deflate3DOptions(energy_excess="ignore")
+    with pytest.raises(ValueError, match="--newton"):
+        run_cli(d, to=0.1, method="dynamic", imperfection="none", mesh=None, out=None,
+                log=None, newton="quasi")
+    with pytest.raises(ValueError, match="newton"):
+        Deflate3DOptions(newton="quasi")
 
 
 def test_interrupted_dynamic_run_resumes_to_the_same_curve(tmp_path):

@@ -1126,14 +1126,16 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
 
 
 def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log,
-            resume: bool = False, energy_excess: str | None = None) -> dict:
+            resume: bool = False, energy_excess: str | None = None,
+            newton: str | None = None) -> dict:
     """What ``shellgrip deflate --solver shell`` runs: :func:`deflate3d`, its summary dict
     (the JSON fields of issue 5).
 
     ``imperfection``: a fraction of h for each dome mode ("0.01"), "none", or the path of a
     mode file (.npz, :func:`shellgrip.shell.imperfections.file_imperfection`, scaled to
     0.01 h when it holds a ``mode``).  ``mesh``: the equator node count N or None.
-    ``energy_excess``: "stop" or "project" (None: the option's default)."""
+    ``energy_excess``: "stop" or "project", ``newton``: "full" or "modified" (None: the
+    options' defaults)."""
     text = str(imperfection).strip()
     amp, path = 0.01, None
     if text.lower() == "none":
@@ -1154,7 +1156,11 @@ def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log
                              f"(a multiple of 4, e.g. 32), got {mesh!r}") from None
     if energy_excess is not None and energy_excess not in ("stop", "project"):
         raise ValueError(f"--energy-excess must be stop or project, got {energy_excess!r}")
+    if newton is not None and newton not in ("full", "modified"):
+        raise ValueError(f"--newton must be full or modified, got {newton!r}")
     extra = {} if energy_excess is None else {"energy_excess": energy_excess}
+    if newton is not None:
+        extra["newton"] = newton
     opt = Deflate3DOptions(to=to, method=method, mesh=_mesh_option(mesh),
                            imperfection=amp, imperfection_file=path, **extra)
     res = deflate3d(design, opt, out=out, progress=log if log is not None else False,

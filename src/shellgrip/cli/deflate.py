@@ -35,6 +35,9 @@ def register(app: typer.Typer) -> None:
         energy_excess: str = typer.Option(None, help="shell, dynamic: a step still gaining "
                                                      "energy at dt_min: stop (default) or "
                                                      "project (its velocity scaled down)."),
+        newton: str = typer.Option(None, help="shell, dynamic: full (default) or modified "
+                                              "Newton (the factorised tangent kept while it "
+                                              "contracts; about 1.6x faster)."),
         quiet: bool = typer.Option(False, help="no progress lines."),
         json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
     ):
@@ -57,7 +60,7 @@ def register(app: typer.Typer) -> None:
             summary = run_cli(design, to=to, method=method or "dynamic",
                               imperfection=imperfection,
                               mesh=mesh, out=out, log=log, resume=resume,
-                              energy_excess=energy_excess)
+                              energy_excess=energy_excess, newton=newton)
             if json_out:
                 emit_json(summary)
             else:
