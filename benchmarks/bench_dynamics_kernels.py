@@ -20,9 +20,10 @@
    against the batched matmul it is now (the eigen-decomposition itself is common to
    both and left out).
 4. The element Hessians of the gripper's two material groups (``element_hessians``,
-   best of 5) with the batch shape of session 7 (``shellgrip.shell.gripper.GROUP_CHUNK``
-   = 64 elements per kernel call, at most 63 padded per group) against the former
-   next-power-of-two batch per group (352 + 260 triangles at N = 32 ran as 512 + 512);
+   best of 5) with the batch sizes of session 7 (``shellgrip.shell.gripper._chunk_size``:
+   the power of two from 64 to 2048 with the least modelled cost, calls x (batch + 25))
+   against the former next-power-of-two batch per group (352 + 260 triangles at N = 32
+   ran as 512 + 512);
    columns: elements computed including the padding, time, time per computed element,
    largest difference.
 
@@ -144,7 +145,7 @@ def main(levels):
     for r in psd_rows:
         print(f"| {r[0]} | {r[1]} | {r[2]:.4f} | {r[3]:.4f} | {r[4]:.1e} |")
     print("\n| N | triangles | power-of-two batches: computed | time (s) | ms / element "
-          "| 64-element batches: computed | time (s) | ms / element | difference / max |H| |")
+          "| least-cost batches: computed | time (s) | ms / element | difference / max |H| |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in chunk_rows:
         print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {1e3 * r[3] / r[2]:.3f} | {r[4]} | "

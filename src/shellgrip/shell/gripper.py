@@ -108,17 +108,22 @@ def batched_kernels(density, scale: float = 1.0):
             jax.jit(jax.vmap(jax.jacfwd(grad))))
 
 
-#: elements per kernel call of the gripper's material groups: one batch shape, so each
-#: kernel compiles once (the persistent compilation cache serves it to later runs), and
-#: at most 63 padded elements per group.  The element cost is the same per element from
-#: 64 to 512 per call; the former next-power-of-two batches (352 -> 512, 260 -> 512 at
-#: N = 32) spent 40 % of the element-Hessian time on padding
-#: (benchmarks/bench_dynamics_kernels.py)
-GROUP_CHUNK = 64
+#: batch sizes (elements per kernel call) the gripper's material groups may use: powers
+#: of two, so each kernel compiles for few shapes (the persistent compilation cache serves
+#: them to later runs)
+GROUP_BATCHES = (64, 128, 256, 512, 1024, 2048)
+#: one kernel call costs about as much as this many elements' Hessians
+#: (benchmarks/bench_dynamics_kernels.py, session 7: 0.12-0.15 ms per element, a call
+#: about 3.5 ms more)
+CALL_COST_ELEMENTS = 25
 
 
 def _chunk_size(m: int) -> int:
-    return GROUP_CHUNK
+    """The batch size of a group of ``m`` elements: the one of :data:`GROUP_BATCHES` with
+    the least modelled cost, calls x (batch + :data:`CALL_COST_ELEMENTS`).  The next
+    power of two alone padded 352 + 260 triangles (N = 32) to 512 + 512; this gives
+    3 x 128 + 5 x 64 = 704 (element Hessians 0.168 -> 0.107 s)."""
+    return min(GROUP_BATCHES, key=lambda b: -(-m // b) * (b + CALL_COST_ELEMENTS))
 
 
 @dataclass(frozen=True, eq=False)
