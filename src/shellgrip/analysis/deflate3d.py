@@ -631,9 +631,9 @@ def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None,
     the film lies on the whole shell and no volume is left to withdraw (thick designs get
     there before dVbar = -0.84: about 1 - 1.5 (hbar + tbar), a thin-layer estimate; the
     session-7 run of (0.1, 0.025) stopped at -0.815 with every film vertex within 5 % of
-    contact, (0.094, 0.03) at -0.818 with 100 % within 10 %).  It is classified on the stroke up to there
-    (M_DC, M_CF at the stop), unless its largest drop came in contact (the readings
-    chatter there) and would make it destructive -- also where the integrator's energy
+    contact, (0.094, 0.03) at -0.818 with 100 % within 10 %).  It is classified on the
+    stroke up to there (M_DC, M_CF at the stop), unless its largest drop came in contact
+    (the readings chatter there) and would make it destructive -- also where the energy
     check stopped it (session 7: (0.075, 0.09) closed at -0.815 with M_CF 0.99, then a step
     gained energy): its readings are accepted steps; the rejected one is not among them.
 

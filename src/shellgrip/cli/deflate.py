@@ -37,7 +37,8 @@ def register(app: typer.Typer) -> None:
                                                      "project (its velocity scaled down)."),
         newton: str = typer.Option(None, help="shell, dynamic: full (default) or modified "
                                               "Newton (the factorised tangent kept while it "
-                                              "contracts; about 1.6x faster)."),
+                                              "contracts; 1.5x faster without a snap, but "
+                                              "it moves a snap: docs/deflation.md)."),
         quiet: bool = typer.Option(False, help="no progress lines."),
         json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
     ):
