@@ -56,6 +56,13 @@ ON_SHELL_GAP = 0.1
 CLOSED_FRACTION = 0.95
 
 
+def cavity_closed(stopped: str | None, on_shell) -> bool:
+    """A run that stopped (``stopped``: its stop message) with :data:`CLOSED_FRACTION` of
+    its film vertices on the shell at the last reading (``on_shell``: (K,) per reading)."""
+    return bool(stopped is not None and on_shell is not None and len(on_shell)
+                and on_shell[-1] >= CLOSED_FRACTION)
+
+
 @dataclass(frozen=True)
 class Deflate3DOptions:
     """Options of :func:`deflate3d` (SI; defaults from SPEC sections 4 and 5).
@@ -229,9 +236,7 @@ class Deflation3D:
     def cavity_closed(self) -> bool:
         """The run stopped with its film on the shell (:data:`CLOSED_FRACTION` of the film
         vertices within :data:`ON_SHELL_GAP` of contact): the cavity has closed."""
-        return bool(self.stopped is not None and self.film_on_shell is not None
-                    and self.film_on_shell.size
-                    and self.film_on_shell[-1] >= CLOSED_FRACTION)
+        return cavity_closed(self.stopped, self.film_on_shell)
 
     def final_points(self) -> np.ndarray:
         """(n, 3) deformed vertex positions at the last increment (m)."""
@@ -665,9 +670,8 @@ def final_metrics(dv, P, eq, eq_ref, options, stopped: str | None, gap=None,
                             f"{m['M_CF']:.3g})")
     # the readings are accepted steps (a step that gains energy is not one), so a run that
     # stopped either way with its cavity closed is read on them
-    if (m["regime"] == 0 and stopped is not None and on_shell is not None
-          and len(on_shell) == len(P) and len(P) and on_shell[-1] >= CLOSED_FRACTION
-          and math.isfinite(m["M_DC"]) and math.isfinite(m["M_CF"])):
+    if (m["regime"] == 0 and cavity_closed(stopped, on_shell) and len(on_shell) == len(P)
+            and math.isfinite(m["M_DC"]) and math.isfinite(m["M_CF"])):
         reg = regimes.classify(m["M_DC"], m["M_CF"], options.dc_threshold,
                                options.cf_threshold)
         drop_in_contact = False
