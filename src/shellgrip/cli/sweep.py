@@ -222,8 +222,12 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     With ``resolve_mode`` a design whose screen found a first bifurcation mode n that
     ``shell_mesh`` cannot represent gets a finer mesh, 4 n equator nodes up to
     ``max_shell_mesh`` (:func:`shellgrip.sweep.screen.resolving_mesh`); a 3D run that
-    cannot form the screen's mode is no check of the screen."""
-    from shellgrip.sweep.screen import MAX_RESOLVING_MESH, resolving_mesh
+    cannot form the screen's mode is no check of the screen.
+
+    The 3D runs go uncertain designs first, then the random ones, each group in order of
+    mesh size (coarsest first), so a check that is stopped part way (SIGTERM, Ctrl-C) has
+    finished as many designs as it could."""
+    from shellgrip.sweep.screen import DEFAULT_SHELL_MESH, MAX_RESOLVING_MESH, resolving_mesh
 
     max_shell_mesh = MAX_RESOLVING_MESH if max_shell_mesh is None else max_shell_mesh
     for name, m in (("shell_mesh", shell_mesh), ("max_shell_mesh", max_shell_mesh)):
@@ -254,6 +258,13 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     rows = {r["key"]: r for r in screened}
     meshes = [resolving_mesh(rows[c.key], shell_mesh, max_shell_mesh) if resolve_mode
               else shell_mesh for c in chosen]
+    # run order: the uncertain designs (they decide the map) before the random check, each
+    # group on its coarsest meshes first, so a check stopped part way has the most designs
+    uncertain_keys = {c.key for c in unc}
+    default = DEFAULT_SHELL_MESH if shell_mesh is None else shell_mesh
+    order = sorted(range(len(chosen)), key=lambda i: (
+        chosen[i].key not in uncertain_keys, default if meshes[i] is None else meshes[i]))
+    chosen, meshes = [chosen[i] for i in order], [meshes[i] for i in order]
     cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=m, options={}))
                   for c, m in zip(chosen, meshes, strict=True))
     info["meshes"] = {("default" if m is None else str(m)): meshes.count(m)
