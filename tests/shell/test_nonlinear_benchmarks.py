@@ -35,3 +35,26 @@ def test_slit_annular_plate_coarse_partial_load():
     for r in b.slit_annulus_case(6, 30, lam_end=0.2, tolerance=0.04, options=opt):
         assert r.passed, r.to_dict()
         assert r.result < r.reference  # the triangles converge from below here
+
+
+def test_arc_length_solves_keep_diagonal_pivots_on_the_thin_slit_plate(monkeypatch):
+    """The thin slit plate's tangents solve to relative residuals of ~5e-8 by conditioning
+    alone; the arc length accepts that (its Newton corrections need no more) instead of
+    refactorising them with threshold pivoting, which fills far more on fine meshes: with
+    the general 1e-8 check 166 of 196 tangents of the 6x30 full-load path were refactorised
+    and the 16x128 mesh ran over an hour; with 1e-5 none, the same w_A, w_B to 1e-12 and
+    16x128 in 309 s.  Here: no threshold factorisation on the partial-load path."""
+    import shellgrip.solvers.linear as lin
+
+    thresholds = []
+    orig = lin._splu
+
+    def counting(K, thresh):
+        thresholds.append(thresh)
+        return orig(K, thresh)
+
+    monkeypatch.setattr(lin, "_splu", counting)
+    opt = ArcLengthOptions(dlam0=0.05, ds_max=4.0, target_iter=8, max_iter=20)
+    rows = b.slit_annulus_case(6, 30, lam_end=0.2, tolerance=0.04, options=opt)
+    assert thresholds and all(t == 0.0 for t in thresholds)
+    assert all(r.passed for r in rows)

@@ -413,26 +413,20 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
                                                                          lm, s))))
 
 
+#: relative residual of a corrector solve above which :func:`_accurate_factor` switches to
+#: threshold pivoting
+ARC_LENGTH_SOLVE_RTOL = 1e-5
+
+
 def _accurate_factor(K):
     """SuperLU solve with diagonal pivots, checked: when a solve is not finite or its
-    relative residual exceeds 1e-5 (a tiny pivot on an indefinite tangent), refactorise
-    with threshold pivoting and use that from then on.  (Conditioning alone gives relative
-    residuals up to ~5e-8 on the thin slit plate of #11, with threshold pivoting no
-    better; a tighter test refactorised 107 of 132 tangents there for nothing.)"""
-    import scipy.sparse.linalg as spla
-
+    relative residual exceeds :data:`ARC_LENGTH_SOLVE_RTOL` (a tiny pivot on an indefinite
+    tangent), refactorise with threshold pivoting and use that from then on.
+    Conditioning alone gives relative residuals up to ~5e-8 on the thin slit plate of #11,
+    with threshold pivoting no better, so the general check of
+    :func:`shellgrip.solvers.linear.factorize` (1e-8) refactorised 166 of 196 tangents of
+    the 6x30 #11 mesh for nothing (and a threshold-pivoted LU fills far more on fine
+    meshes)."""
     from shellgrip.solvers.linear import factorize
 
-    state = {"solve": factorize(K), "robust": False}
-
-    def solve_(b):
-        x = state["solve"](b)
-        bn = max(float(np.linalg.norm(b)), 1e-300)
-        if not state["robust"] and (not np.all(np.isfinite(x))
-                                    or np.linalg.norm(K @ x - b) > 1e-5 * bn):
-            lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=1.0)
-            state["solve"], state["robust"] = lu.solve, True
-            x = lu.solve(b)
-        return x
-
-    return solve_
+    return factorize(K, rtol=ARC_LENGTH_SOLVE_RTOL)

@@ -36,7 +36,7 @@ def single_threaded_blas():
         yield
 
 
-def factorize(K, backend: str = "superlu"):
+def factorize(K, backend: str = "superlu", rtol: float | None = None):
     """Factorise a square sparse matrix; returns ``solve(rhs) -> x``.
 
     Args:
@@ -44,6 +44,11 @@ def factorize(K, backend: str = "superlu"):
         backend: ``"superlu"`` (SciPy, always available) or ``"cholmod"`` (symmetric
             positive definite only; needs scikit-sparse) or ``"auto"`` (CHOLMOD if
             importable, else SuperLU).
+        rtol: SuperLU only: the relative residual above which a solve with diagonal
+            pivots counts as inaccurate and the matrix is factorised again with
+            threshold pivoting (default :attr:`_CheckedLU.RTOL`).  A caller whose
+            matrices are ill-conditioned enough to give larger residuals with any
+            pivoting, and who only needs Newton corrections, passes a looser one.
     """
     K = sp.csc_matrix(K)
     if K.shape[0] != K.shape[1]:
@@ -70,7 +75,7 @@ def factorize(K, backend: str = "superlu"):
     # displacement rows).  Diagonal pivoting can be silently inaccurate on an indefinite
     # matrix (a small diagonal taken as pivot), so every solve checks its residual and a
     # poor one switches this factorisation to full threshold pivoting.
-    return _CheckedLU(K)
+    return _CheckedLU(K, rtol)
 
 
 def _splu(K, thresh):
@@ -80,12 +85,14 @@ def _splu(K, thresh):
 
 class _CheckedLU:
     """``solve(rhs)`` by SuperLU with diagonal pivots, re-factorised with threshold
-    pivoting (threshold 1) once a solve's relative residual exceeds :attr:`RTOL`."""
+    pivoting (threshold 1) once a solve's relative residual exceeds ``rtol`` (default
+    :attr:`RTOL`)."""
 
     RTOL = 1e-8
 
-    def __init__(self, K):
+    def __init__(self, K, rtol: float | None = None):
         self.K = K
+        self.rtol = self.RTOL if rtol is None else float(rtol)
         self.pivoting = False
         try:
             self.lu = _splu(K, 0.0)
@@ -106,7 +113,7 @@ class _CheckedLU:
             return x
         res = self.K @ x - rhs
         scale = np.linalg.norm(rhs) + 1e-300
-        if not (np.all(np.isfinite(x)) and np.linalg.norm(res) <= self.RTOL * scale):
+        if not (np.all(np.isfinite(x)) and np.linalg.norm(res) <= self.rtol * scale):
             self._pivot()
             x = self.lu.solve(rhs)
         return x
