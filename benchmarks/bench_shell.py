@@ -2,6 +2,7 @@
 against DOFs, peak memory (the CalculiX comparison is benchmarks/bench_calculix.py).
 
 Run:  python benchmarks/bench_shell.py [--quick] [--max-dofs 100000]
+      python benchmarks/bench_shell.py --kernels [--sizes 32,64]   # element Hessians only
 Prints tables (numbers quoted in docs/shell-formulation.md).
 """
 
@@ -66,14 +67,71 @@ def newton_step_cost(sizes):
               f"{t3 - t0:7.2f} {peak_rss_mb():11.0f}", flush=True)
 
 
+def _jacfwd_hessian(model):
+    """The element Hessian as forward-over-reverse (``jacfwd(grad)``) of the whole element
+    energy, the way the gripper's kernels compute it (an alternative to ShellModel's
+    Hessian chained by hand through the six form components)."""
+    import jax
+
+    from shellgrip.shell.element import _forms_vector, make_density, unit_modulus
+
+    unit, scale = unit_modulus(model.material)
+    density = make_density(unit, model.n_thickness, model.third_form)
+    kernel = jax.jit(jax.vmap(jax.jacfwd(jax.grad(
+        lambda q, ref: density(_forms_vector(q, ref["slot"]), ref)))))
+    return lambda d: scale * model._run(kernel, model._element_q(d))
+
+
+def hessian_kernels(sizes, repeat: int = 3):
+    """Element Hessians of one state of the free dome (hbar 0.02, neo-Hookean):
+    ShellModel's kernel (chained by hand through the six form components) against
+    jacfwd of the gradient of the element energy (the gripper's way); best of ``repeat``
+    after a first call (compile + run, or a load from the persistent cache)."""
+    from shellgrip.design import Dome
+    from shellgrip.shell.buckling import DomeMeshSpec, dome_model
+
+    print("\nelement Hessians of one state, free dome hbar = 0.02 (best of "
+          f"{repeat}; first call = compile + run)")
+    print(f"{'n_circ':>6s} {'triangles':>9s} {'batches':>12s} {'hand_1st_s':>10s} "
+          f"{'hand_s':>7s} {'jacfwd_1st_s':>12s} {'jacfwd_s':>8s} {'speed-up':>8s} "
+          f"{'max_rel_diff':>12s}")
+    for n in sizes:
+        model = dome_model(Dome.from_normalized(0.02, math.pi / 2), DomeMeshSpec(n))
+        d = np.random.default_rng(0).normal(scale=1e-5 * model.mesh.points.std(),
+                                            size=model.ndof)
+        out = {}
+        for name, f in (("hand", model.element_hessians),
+                        ("jacfwd", _jacfwd_hessian(model))):
+            t0 = time.perf_counter()
+            H = f(d)
+            first = time.perf_counter() - t0
+            best = math.inf
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                H = f(d)
+                best = min(best, time.perf_counter() - t0)
+            out[name] = (first, best, H)
+        diff = np.abs(out["jacfwd"][2] - out["hand"][2]).max() / np.abs(out["hand"][2]).max()
+        batches = "+".join(str(c[2].size) for c in model._chunks)
+        print(f"{n:6d} {model.mesh.n_triangles:9d} {batches:>12s} {out['hand'][0]:10.2f} "
+              f"{out['hand'][1]:7.3f} {out['jacfwd'][0]:12.2f} {out['jacfwd'][1]:8.3f} "
+              f"{out['hand'][1] / out['jacfwd'][1]:8.2f} {diff:12.1e}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--max-dofs", type=int, default=100_000)
+    ap.add_argument("--kernels", action="store_true",
+                    help="only the element-Hessian kernel table")
+    ap.add_argument("--sizes", default="32,64,128", help="base nodes for --kernels")
     args = ap.parse_args()
     from shellgrip.jaxconfig import ensure_x64
 
     ensure_x64()
+    if args.kernels:
+        hessian_kernels([int(v) for v in args.sizes.split(",")])
+        return
     sizes = [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]
     buckling_convergence(0.02, sizes, "follower")
     print("\n(CalculiX side by side: python benchmarks/bench_calculix.py)")
