@@ -108,6 +108,32 @@ def test_determinant_sign_of_a_superlu_factorisation():
         assert _det_sign(lu) == int(np.sign(np.linalg.det(A)))
 
 
+def test_bordered_tangent_of_the_gripper_factorises_with_diagonal_pivots():
+    """The static path's volume-bordered tangent: symmetric ordering and diagonal pivots
+    (the dense border ordered last gets a nonzero pivot), no threshold-pivoting fallback,
+    the solve equal to an independent dense one, and less fill than SuperLU's partial
+    pivoting (N = 32: 2.8e6 -> 5.1e5 entries, docs/deflation.md)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from shellgrip.analysis.deflate3d import _bordered_lu, _det_sign, build_model
+
+    model, _ = build_model(GripperDesign(), Deflate3DOptions(mesh=COARSE, imperfection=0.0))
+    u = np.zeros(model.n_free)
+    _, K = model.internal(u)
+    _, dV, _ = model.volume_derivatives(u)
+    dg = dV / model.V0
+    lu = _bordered_lu(K.tocsc(), dg)
+    A = np.block([[K.toarray(), -dg[:, None]], [dg[None, :], np.zeros((1, 1))]])
+    b = np.random.default_rng(1).standard_normal(A.shape[0])
+    x = lu.solve(b)
+    assert not lu.pivoting
+    assert np.allclose(x, np.linalg.solve(A, b), rtol=1e-8, atol=1e-12 * np.abs(x).max())
+    assert _det_sign(lu) == int(np.sign(np.linalg.slogdet(A)[0]))
+    partial = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A")
+    assert lu.lu.L.nnz + lu.lu.U.nnz < partial.L.nnz + partial.U.nnz
+
+
 def test_classification_of_runs_that_stop():
     """A run that stops inside a snap (P falls > 15 % after its maximum at constant
     volume) is destructive; one that stops otherwise is undetermined (regime 0)."""

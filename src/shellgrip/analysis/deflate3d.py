@@ -801,15 +801,21 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
 
 
 def _bordered_lu(Kt, dg):
-    """splu of [[Kt, -dg], [dg^T, 0]] (the volume-bordered tangent; nonsingular at the
-    pressure limit points that volume control passes)."""
+    """Factorisation of [[Kt, -dg], [dg^T, 0]] (the volume-bordered tangent; nonsingular
+    at the pressure limit points that volume control passes), with ``solve(b)``.
+
+    :func:`shellgrip.solvers.linear.factorize`: symmetric ordering and diagonal pivots,
+    checked by each solve's residual, threshold pivoting where that fails.  The minimum
+    degree ordering puts the dense border last, where its pivot (the Schur complement
+    dg^T Kt^-1 dg) is nonzero.  SuperLU's default partial pivoting, used before session
+    8, filled the bordered N = 32 tangent several times more (docs/deflation.md)."""
     import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
+
+    from shellgrip.solvers.linear import factorize
 
     col = sp.csc_matrix(-dg.reshape(-1, 1))
     row = sp.csr_matrix(dg.reshape(1, -1))
-    A = sp.bmat([[Kt, col], [row, None]], format="csc")
-    return spla.splu(A, permc_spec="MMD_AT_PLUS_A")
+    return factorize(sp.bmat([[Kt, col], [row, None]], format="csc"))
 
 
 def _perm_parity(p: np.ndarray) -> int:
@@ -828,7 +834,9 @@ def _perm_parity(p: np.ndarray) -> int:
 
 
 def _det_sign(lu) -> int:
-    """Sign of the determinant of a SuperLU-factorised matrix (L has a unit diagonal)."""
+    """Sign of the determinant of a SuperLU-factorised matrix (L has a unit diagonal);
+    ``lu`` is a SuperLU object or a checked factorisation holding one as ``lu.lu``."""
+    lu = getattr(lu, "lu", lu)
     d = lu.U.diagonal()
     s = -1 if np.count_nonzero(d < 0) % 2 else 1
     return s * _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)

@@ -118,6 +118,8 @@ class _CheckedLU:
             x = self.lu.solve(rhs)
         return x
 
+    solve = __call__  # the SuperLU object's name for it
+
 
 def solve(K, r, backend: str = "superlu") -> np.ndarray:
     """Solve K x = r (r may be (n,) or (n, k))."""
