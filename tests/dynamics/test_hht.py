@@ -111,7 +111,13 @@ def test_failure_keeps_accepted_steps():
                           external=lambda t: np.array([100.0 * t]))
     with pytest.raises(DynamicsError, match="no convergence") as exc:
         integrate(sys_, np.zeros(1), DynamicsOptions(t_end=10, dt_initial=0.01, dt_min=1e-3))
-    assert len(exc.value.result.t) > 2
+    res = exc.value.result
+    assert len(res.t) > 2
+    # the failed attempts are counted: they cut dt down to dt_min (at least two of them);
+    # most stop at their first (NaN) residual, before a Newton matrix is formed
+    assert res.newton_rejections >= 2
+    assert res.rejected_iterations >= res.newton_rejections
+    assert 0 <= res.rejected_tangents < res.rejected_iterations
 
 
 def test_options_validation():
@@ -311,9 +317,12 @@ def _softening_spring(max_backtracks):
 
 
 def test_backtracking_rescues_a_newton_step_that_overshoots():
-    with pytest.raises(DynamicsError, match="no convergence"), \
+    with pytest.raises(DynamicsError, match="no convergence") as exc, \
             np.errstate(over="ignore", invalid="ignore"):
         _softening_spring(0)  # plain Newton runs away along the flat arctan
+    failed = exc.value.result  # one attempt at the only dt, its Newton matrices counted
+    assert failed.newton_rejections == 1 and failed.rejected_tangents >= 1
+    assert failed.rejected_iterations >= failed.rejected_tangents
     res = _softening_spring(6)
     assert res.stopped is None
     assert abs(res.u[-1][0]) < 1e-12  # the spring's only equilibrium

@@ -56,6 +56,11 @@ ON_SHELL_GAP = 0.1
 CLOSED_FRACTION = 0.95
 
 
+#: summary fields counting the dynamic steps whose Newton iteration failed (each retried
+#: with a smaller dt), with the Newton iterations and Newton matrices they cost
+REJECTION_KEYS = ("newton_rejections", "rejected_iterations", "rejected_tangents")
+
+
 def cavity_closed(stopped: str | None, on_shell) -> bool:
     """A run that stopped (``stopped``: its stop message) with :data:`CLOSED_FRACTION` of
     its film vertices on the shell at the last reading (``on_shell``: (K,) per reading)."""
@@ -222,6 +227,7 @@ class Deflation3D:
     film_on_shell: np.ndarray | None = None
     energy_removed: float = 0.0
     energy_projections: int = 0
+    rejections: dict = field(default_factory=dict)
 
     @property
     def contact_dVbar(self) -> float:
@@ -270,6 +276,7 @@ class Deflation3D:
             "kinetic_to_strain_max": _ke_ratio(self.kinetic, self.strain),
             "energy_removed_J": self.energy_removed,
             "energy_projections": self.energy_projections,
+            **{k: self.rejections.get(k, 0) for k in REJECTION_KEYS},
             "energy_removed_ratio": (self.energy_removed / float(np.max(self.strain))
                                      if self.strain.size and np.max(self.strain) > 0
                                      else math.nan),
@@ -341,7 +348,7 @@ class _Checkpoint:
             for k in ("lam", "t", "dt", "dissipated", "work", "scale", "energy_removed"):
                 if k in state:
                     state[k] = float(state[k])
-            for k in ("step", "energy_projections"):
+            for k in ("step", "energy_projections", *REJECTION_KEYS):
                 if k in state:
                     state[k] = int(state[k])
             rec = {k[4:]: list(z[k]) for k in z.files if k.startswith("rec_")}
@@ -585,7 +592,8 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         stability_lost_dVbar=diagnostics.get("stability_lost_dVbar", math.nan),
         contact_gap=arr["gap"], film_on_shell=arr["on_shell"],
         energy_removed=float(diagnostics.get("energy_removed_J", 0.0)),
-        energy_projections=int(diagnostics.get("energy_projections", 0)), **metrics)
+        energy_projections=int(diagnostics.get("energy_projections", 0)),
+        rejections={k: int(diagnostics.get(k, 0)) for k in REJECTION_KEYS}, **metrics)
     if out is not None:
         if u_end is not None and rec["t"]:
             writer.maybe_snapshot(len(rec["t"]) - 1, rec["t"][-1], rec["dv"][-1], u_end, 0.0,
@@ -739,7 +747,8 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
     """The dynamic path; ``restart``: an integrator state to continue from (resume);
     ``checkpoint(state)``: called with the integrator state after every increment;
     ``diagnostics``: receives energy_removed_J and energy_projections (velocity
-    projections of the energy check)."""
+    projections of the energy check) and :data:`REJECTION_KEYS` (the steps whose Newton
+    iteration failed and what they cost)."""
     from shellgrip.solvers.dynamics import DynamicsError, DynamicsOptions, DynamicsSystem, integrate
 
     V0 = model.V0
@@ -785,6 +794,7 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
         if diagnostics is not None:
             diagnostics["energy_removed_J"] = info["restart"]["energy_removed"]
             diagnostics["energy_projections"] = info["restart"]["energy_projections"]
+            diagnostics.update({k: info["restart"][k] for k in REJECTION_KEYS})
         log_state(info["step"], info["t"], info["u"], info["lam"], info["kinetic"],
                   info["iterations"], info["dt"], target(info["t"]))
         if checkpoint is not None:
@@ -796,6 +806,7 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
         if diagnostics is not None:
             diagnostics["energy_removed_J"] = exc.result.energy_removed
             diagnostics["energy_projections"] = exc.result.energy_projections
+            diagnostics.update({k: getattr(exc.result, k) for k in REJECTION_KEYS})
         raise _PathStopped(str(exc), last["u"]) from None
     return last["u"]
 

@@ -177,6 +177,11 @@ class DynamicsResult:
     elapsed_s: float = 0.0
     stopped: str | None = None
     energy_rejections: int = 0
+    # steps whose Newton iteration failed (retried with a smaller dt), and the iterations
+    # and Newton matrices those attempts cost: the work a run spends on rejected steps
+    newton_rejections: int = 0
+    rejected_iterations: int = 0
+    rejected_tangents: int = 0
     energy_projections: int = 0  # steps accepted with their velocity scaled down
     energy_removed: float = 0.0  # kinetic energy those projections took out (J)
 
@@ -260,6 +265,8 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         scale = float(restart["scale"])
         res.energy_removed = float(restart.get("energy_removed", 0.0))
         res.energy_projections = int(restart.get("energy_projections", 0))
+        for k in ("newton_rejections", "rejected_iterations", "rejected_tangents"):
+            setattr(res, k, int(restart.get(k, 0)))
 
     def potential(uu):
         return float(system.energy(uu)) if system.energy is not None else math.nan
@@ -408,6 +415,9 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                     converged = True
                 break
         if not converged:
+            res.newton_rejections += 1
+            res.rejected_iterations += len(history)
+            res.rejected_tangents += tangents
             if dt <= o.dt_min * (1 + 1e-9):
                 res.elapsed_s = time.perf_counter() - t0
                 res.stopped = (f"no convergence at t = {t1:.6g} s with dt = dt_min = {dt:.3g} s; "
@@ -502,7 +512,10 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                                 "scale": scale, "damping": damping_n,
                                 "u_damping": u_damping,
                                 "energy_removed": res.energy_removed,
-                                "energy_projections": res.energy_projections}}
+                                "energy_projections": res.energy_projections,
+                                "newton_rejections": res.newton_rejections,
+                                "rejected_iterations": res.rejected_iterations,
+                                "rejected_tangents": res.rejected_tangents}}
             if on_step(info) is False:
                 res.stopped = "stopped by callback"
                 break
