@@ -231,6 +231,9 @@ def test_cli_entry_rejects_bad_options_before_computing():
     with pytest.raises(ValueError, match="method"):
         Deflate3DOptions(method="explicit")
     assert Deflate3DOptions(method="arclength").method == "static"
+    assert Deflate3DOptions().stall_check == 0  # off: it moved a snap (docs/deflation.md)
+    with pytest.raises(ValueError, match="stall_check"):
+        Deflate3DOptions(stall_check=2)
     with pytest.raises(ValueError, match="energy-excess"):
         run_cli(d, to=0.1, method="dynamic", imperfection="none", mesh=None, out=None,
                 log=None, energy_excess="ignore")

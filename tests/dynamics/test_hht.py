@@ -383,3 +383,39 @@ def test_iterates_without_their_tangent_and_modified_newton_follow_the_same_path
         DynamicsOptions(newton="quasi")
     with pytest.raises(ValueError, match="modified_contraction"):
         DynamicsOptions(modified_contraction=1.0)
+
+
+def test_a_stalled_newton_iteration_is_given_up_early():
+    """A Newton matrix 100x too stiff makes each correction shrink the residual by only
+    1 %: such a step cannot converge, and the stall check gives it up at iteration
+    stall_check = 6 (its residual has not halved over 3 iterations) instead of running
+    all 15 -- except at dt_min, the last attempt, which runs to max_iterations; with
+    stall_check = 0 every attempt does."""
+    k = 1.0
+
+    def internal(u):
+        return k * u, np.array([[100.0 * k]])
+
+    system = DynamicsSystem(mass=np.array([1e-12]), internal=internal,
+                            external=lambda t: np.array([t]))
+    per_attempt = {}
+    for check in (6, 0):
+        o = DynamicsOptions(t_end=1.0, dt_initial=0.01, dt_min=1e-3, dt_max=0.01,
+                            alpha=0.0, rayleigh_beta=0.0, max_backtracks=0,
+                            stall_check=check)
+        with pytest.raises(DynamicsError, match="no convergence") as exc:
+            integrate(system, np.zeros(1), o)
+        r = exc.value.result
+        assert r.newton_rejections == 3 and len(r.t) == 1  # dt 0.01, 0.0025, dt_min
+        per_attempt[check] = r.rejected_iterations
+    assert per_attempt == {6: 6 + 6 + 15, 0: 3 * 15}
+
+
+def test_stall_check_options_are_validated():
+    with pytest.raises(ValueError, match="stall_check"):
+        DynamicsOptions(stall_check=3)  # must exceed stall_window = 3
+    with pytest.raises(ValueError, match="stall_factor"):
+        DynamicsOptions(stall_factor=1.0)
+    with pytest.raises(ValueError, match="stall_window"):
+        DynamicsOptions(stall_window=0)
+    assert DynamicsOptions(stall_check=0).stall_check == 0

@@ -127,6 +127,10 @@ class Deflate3DOptions:
             correction; the converging iterate is evaluated without it) or "modified"
             (the factorised tangent is kept while each correction cuts the residual by
             4x; ``shellgrip.solvers.dynamics.DynamicsOptions.newton``).
+        stall_check: dynamic: from this Newton iteration on, a step whose residual has not
+            halved over the last 3 iterations is given up and retried with a smaller dt
+            (0: off, the default; ``DynamicsOptions.stall_check``: faster where many
+            steps stall, but it moved the snap of a destructive design).
     """
 
     to: float = 0.84
@@ -158,6 +162,7 @@ class Deflate3DOptions:
     energy_tol: float | None = 0.02
     energy_excess: str = "stop"
     newton: str = "full"
+    stall_check: int = 0
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -171,6 +176,10 @@ class Deflate3DOptions:
                              f"{self.imperfection!r}")
         if not (self.period > 0):
             raise ValueError(f"period must be > 0 s, got {self.period!r}")
+        if not (isinstance(self.stall_check, int)
+                and (self.stall_check == 0 or self.stall_check > 3)):
+            raise ValueError(f"stall_check must be 0 (off) or an iteration number > 3, got "
+                             f"{self.stall_check!r}")
         if self.damping_stiffness not in ("psd", "tangent"):
             raise ValueError(f"damping_stiffness must be 'psd' or 'tangent', got "
                              f"{self.damping_stiffness!r}")
@@ -783,7 +792,8 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
                            # the work of the pressure scale over 1 % of the stroke: the
                            # floor of the reference energy near the start
                            energy_scale=d.shell.E * d.hbar ** 3 * V0 * 0.01,
-                           energy_excess=o.energy_excess, newton=o.newton)
+                           energy_excess=o.energy_excess, newton=o.newton,
+                           stall_check=o.stall_check)
     u0 = np.zeros(model.n_free)
     if restart is None:
         log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)

@@ -61,6 +61,17 @@ class DynamicsOptions:
     # norm, that and the later corrections of the step are halved up to this many times
     # until it falls (0: plain Newton).  Steps whose residual falls are untouched.
     max_backtracks: int = 6
+    # stall check (an option, off by default): from iteration ``stall_check`` on (0: off),
+    # a step above dt_min whose residual norm is above ``stall_factor`` times its value
+    # ``stall_window`` iterations earlier is given up at once and retried with a smaller
+    # dt, instead of running on to max_iterations (at dt_min, where a failure ends the run,
+    # every iteration is used: a backtracking Newton can crawl and then converge).  It
+    # saves the work of stalled steps (a thin design at N = 28: 1.7x faster on the same
+    # path) but gives up some steps that would have converged, and on a snapping design
+    # that moved the snap (docs/deflation.md, session 8), so it is not the default.
+    stall_check: int = 0
+    stall_window: int = 3
+    stall_factor: float = 0.5
     easy_iterations: int = 4  # grow dt after a step converging in at most this many
     # "current": C = beta K_t(u) at the iterate (its u-derivative, beta dK/du v, is left out
     # of the Newton matrix); "step_start": C = beta K_t(u_n), frozen over the step, so the
@@ -120,6 +131,14 @@ class DynamicsOptions:
         if not (0 < self.modified_contraction < 1):
             raise ValueError(f"modified_contraction must lie in (0, 1), got "
                              f"{self.modified_contraction!r}")
+        if not (isinstance(self.stall_window, int) and self.stall_window >= 1):
+            raise ValueError(f"stall_window must be an integer >= 1, got {self.stall_window!r}")
+        if not (isinstance(self.stall_check, int)
+                and (self.stall_check == 0 or self.stall_check > self.stall_window)):
+            raise ValueError(f"stall_check must be 0 (off) or an integer > stall_window = "
+                             f"{self.stall_window}, got {self.stall_check!r}")
+        if not (0 < self.stall_factor < 1):
+            raise ValueError(f"stall_factor must lie in (0, 1), got {self.stall_factor!r}")
 
 
 def _resolved(C):
@@ -342,6 +361,9 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                     break
             if not math.isfinite(rn):
                 break
+            if (o.stall_check and it >= o.stall_check and dt > o.dt_min * (1 + 1e-9)
+                    and rn > o.stall_factor * history[it - 1 - o.stall_window]):
+                break  # stalled: a smaller dt is cheaper than the remaining iterations
             if solve is None or not (modified and stale):
                 if K1 is None:  # evaluated without its tangent: form it here
                     ev = evaluate(u1, lam1, state)
