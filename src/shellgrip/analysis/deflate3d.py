@@ -5,9 +5,9 @@ constraint's Lagrange multiplier, and the gripper is followed through its instab
 
 * ``method="dynamic"``: HHT-alpha implicit dynamics (:mod:`shellgrip.solvers.dynamics`)
   over the 20 s period, lumped mass from the rubbers' density, stiffness-proportional
-  Rayleigh damping beta = 0.01 s, steps adapted within [1e-4, 0.2] s; the kinetic and
-  strain energies are logged at every increment so that quasi-static conditions can be
-  checked (kinetic / strain << 1);
+  Rayleigh damping beta = 0.01 s, steps adapted within [1e-4, 0.05] s (SPEC: up to
+  0.2 s); the kinetic and strain energies are logged at every increment so that
+  quasi-static conditions can be checked (kinetic / strain << 1);
 * ``method="static"``: arc-length continuation of the static equilibrium in the
   (displacement, prescribed volume) space (:func:`static_path`), which also traces the
   unstable branches of a snap (the metrics then see the curve a volume-controlled
@@ -80,7 +80,11 @@ class Deflate3DOptions:
         imperfection_file: optional .npz replacing the dome modes
             (:func:`shellgrip.shell.imperfections.file_imperfection`).
         period: duration of the volume ramp (s) (dynamic).
-        dt_initial, dt_min, dt_max: time steps (s) (dynamic).
+        dt_initial, dt_min, dt_max: time steps (s) (dynamic).  dt_max = 0.05 s (since
+            session 8; SPEC's range is 1e-4 to 0.2 s): on a snapping thin design the snap
+            volume and M_DC converge in the time step only from 0.05 s down (onset -0.45
+            at 0.2 and 0.1 s, -0.28 at 0.05 and 0.025 s, where the static path has its
+            volume limit point at -0.266; docs/deflation.md).
         alpha: HHT alpha, default -1/3 (the most dissipative): the volume ramp starts
             with a velocity jump that the exact constraint imposes at once, and with
             alpha = -0.05 the resulting step-to-step ringing of the pressure decays only by
@@ -141,7 +145,7 @@ class Deflate3DOptions:
     period: float = 20.0
     dt_initial: float = 0.02
     dt_min: float = 1e-4
-    dt_max: float = 0.2
+    dt_max: float = 0.05
     alpha: float = -1.0 / 3.0
     rayleigh_beta: float = 0.01
     max_iterations: int = 15
@@ -1079,8 +1083,8 @@ def demo_step(out: Path) -> dict:
     folder = Path(out) / "deflate3d"
     from shellgrip.design import GripperDesign
 
-    # SPEC section 4's implicit dynamics over the whole stroke (about 120 increments, 1-2
-    # minutes on 2 cores since the damping is built on the positive part of the tangent)
+    # SPEC section 4's implicit dynamics over the whole stroke (about 400 increments with
+    # dt_max 0.05 s, 1-2 minutes on 2 cores)
     opt = Deflate3DOptions(mesh=DEMO_MESH)
     res = deflate3d(GripperDesign(), opt, out=folder, progress=False)
     png = folder / "deformed_shape.png"
