@@ -3,6 +3,7 @@ docs/deflation.md.  Heavy: run by hand, e.g.
 
     python benchmarks/bench_deflate3d.py timing --levels 16 24 32
     python benchmarks/bench_deflate3d.py newton --levels 16 32 [--designs 0.052,0.048 ...]
+    python benchmarks/bench_deflate3d.py timestep --level 16 --designs 0.0113,0.015 --to 0.6
     python benchmarks/bench_deflate3d.py mesh --levels 16 24 32
     python benchmarks/bench_deflate3d.py imperfection --level 24
     python benchmarks/bench_deflate3d.py map --level 16
@@ -28,16 +29,18 @@ OUT = Path(__file__).resolve().parent / "out" / "deflate3d"
 
 
 def _run(hbar=0.052, tbar=0.048, level=16, amp=0.01, method="dynamic", to=0.84, tag=None,
-         newton="full"):
+         newton="full", dt_max=None):
     from shellgrip.analysis.deflate3d import Deflate3DOptions, deflate3d
     from shellgrip.design import GripperDesign
     from shellgrip.shell.gripper import GripperMesh
 
     d = GripperDesign.from_normalized(hbar, tbar)
+    extra = {} if dt_max is None else {"dt_max": dt_max}
     opt = Deflate3DOptions(to=to, method=method, mesh=GripperMesh.from_level(level),
-                           imperfection=amp, newton=newton)
+                           imperfection=amp, newton=newton, **extra)
     tag = tag or (f"h{hbar:.3f}_t{tbar:.3f}_N{level}_a{amp:g}_{method}"
-                  + ("" if newton == "full" else f"_{newton}"))
+                  + ("" if newton == "full" else f"_{newton}")
+                  + ("" if dt_max is None else f"_dt{dt_max:g}"))
     return deflate3d(d, opt, out=OUT / tag, progress=False)
 
 
@@ -89,6 +92,30 @@ def newton(levels, designs):
     _print(rows, ["hbar", "tbar", "n_circ", "free_dofs", "newton", "regime", "M_DC", "M_CF",
                   "M_CF_max", "onset_dVbar", "increments", "iterations", "completed",
                   "elapsed_s", "assembly_s", "force_s"])
+    return rows
+
+
+def timestep(level, designs, to, dt_maxes=(0.2, 0.1, 0.05, 0.025)):
+    """The dynamic path's snap against dt_max (docs/deflation.md, "The time step and the
+    snap"), with the static arc length on the same mesh and imperfection as the
+    independent answer (its pressure maximum and volume limit point)."""
+    rows = []
+    for hbar, tbar in designs:
+        st = _run(hbar=hbar, tbar=tbar, level=level, method="static", to=to)
+        P, dv = np.asarray(st.P), np.asarray(st.dVbar)
+        k = int(np.argmax(P))
+        print(f"[timestep] {hbar} {tbar} N={level} static: P max {P[k]:.3f} Pa at "
+              f"{dv[k]:.4f}, furthest volume {dv.min():.4f}, stability lost at "
+              f"{st.stability_lost_dVbar:.4f}; {st.stopped or 'completed'}", flush=True)
+        for dt in dt_maxes:
+            r = _row(_run(hbar=hbar, tbar=tbar, level=level, to=to, dt_max=dt))
+            r["dt_max"] = dt
+            rows.append(r)
+            print(f"[timestep] {hbar} {tbar} N={level} dt_max={dt}: onset "
+                  f"{r['onset_dVbar']:.3f}, M_DC {r['M_DC']:.3f}, {r['elapsed_s']:.1f} s",
+                  flush=True)
+    _print(rows, ["hbar", "tbar", "n_circ", "dt_max", "regime", "onset_dVbar", "onset_method",
+                  "M_DC", "M_CF", "increments", "iterations", "completed", "elapsed_s"])
     return rows
 
 
@@ -224,10 +251,10 @@ def prebuckling(meshes, crease="joint", rigid=False):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("what", choices=["timing", "newton", "mesh", "imperfection", "map",
-                                    "axisym", "prebuckling"])
+    p.add_argument("what", choices=["timing", "newton", "timestep", "mesh", "imperfection",
+                                    "map", "axisym", "prebuckling"])
     p.add_argument("--designs", nargs="*", default=["0.052,0.048"],
-                   help="newton: HBAR,TBAR per design")
+                   help="newton, timestep: HBAR,TBAR per design")
     p.add_argument("--meshes", nargs="*", default=["16,4,4", "32,8,8"],
                    help="prebuckling: n_circ,n_merid,n_film per 3D mesh")
     p.add_argument("--crease", default="joint", choices=["joint", "tan"])
@@ -243,6 +270,7 @@ def main():
     designs = [tuple(float(v) for v in d.split(",")) for d in a.designs]
     rows = {"timing": lambda: timing(a.levels), "mesh": lambda: mesh(a.levels),
             "newton": lambda: newton(a.levels, designs),
+            "timestep": lambda: timestep(a.level, designs, a.to),
             "imperfection": lambda: imperfection(a.level),
             "map": lambda: design_map(a.level, a.method, a.only),
             "axisym": lambda: axisym(a.levels, a.to),
