@@ -68,18 +68,15 @@ def newton_step_cost(sizes):
 
 
 def _jacfwd_hessian(model):
-    """The element Hessian as forward-over-reverse (``jacfwd(grad)``) of the whole element
-    energy, the way the gripper's kernels compute it (an alternative to ShellModel's
-    Hessian chained by hand through the six form components)."""
-    import jax
-
-    from shellgrip.shell.element import _forms_vector, make_density, unit_modulus
+    """The element Hessian as the gripper's kernels form it
+    (:func:`shellgrip.shell.gripper.batched_kernels`: jacfwd of the gradient of the whole
+    element energy) on ShellModel's density and element chunks."""
+    from shellgrip.shell.element import make_density, unit_modulus
+    from shellgrip.shell.gripper import batched_kernels
 
     unit, scale = unit_modulus(model.material)
-    density = make_density(unit, model.n_thickness, model.third_form)
-    kernel = jax.jit(jax.vmap(jax.jacfwd(jax.grad(
-        lambda q, ref: density(_forms_vector(q, ref["slot"]), ref)))))
-    return lambda d: scale * model._run(kernel, model._element_q(d))
+    hess = batched_kernels(make_density(unit, model.n_thickness, model.third_form))[2]
+    return lambda d: scale * model._run(hess, model._element_q(d))
 
 
 def hessian_kernels(sizes, repeat: int = 3):

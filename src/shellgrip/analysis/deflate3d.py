@@ -42,6 +42,7 @@ import numpy as np
 from shellgrip.analysis import regimes
 from shellgrip.shell.contact import film_shell_gap
 from shellgrip.shell.gripper import GripperMesh, GripperModel, gripper_model
+from shellgrip.solvers.dynamics import REJECTION_FIELDS
 
 METHODS = ("dynamic", "static", "arclength")  # "arclength" is a name for "static"
 CSV_FIELDS = ("increment", "time_s", "dVbar", "P_Pa", "P_norm", "kinetic_J", "strain_J",
@@ -57,8 +58,9 @@ CLOSED_FRACTION = 0.95
 
 
 #: summary fields counting the dynamic steps whose Newton iteration failed (each retried
-#: with a smaller dt), with the Newton iterations and Newton matrices they cost
-REJECTION_KEYS = ("newton_rejections", "rejected_iterations", "rejected_tangents")
+#: with a smaller dt), with the Newton iterations and Newton matrices they cost: the
+#: integrator's own counters
+REJECTION_KEYS = REJECTION_FIELDS
 
 
 def cavity_closed(stopped: str | None, on_shell) -> bool:

@@ -141,6 +141,11 @@ class DynamicsOptions:
             raise ValueError(f"stall_factor must lie in (0, 1), got {self.stall_factor!r}")
 
 
+#: the DynamicsResult counters of steps whose Newton iteration failed (also carried in the
+#: restart state, so a resumed run keeps counting)
+REJECTION_FIELDS = ("newton_rejections", "rejected_iterations", "rejected_tangents")
+
+
 def _resolved(C):
     """A damping stiffness given as a matrix or a deferred zero-argument callable."""
     return _as_sparse(C() if callable(C) else C)
@@ -284,7 +289,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
         scale = float(restart["scale"])
         res.energy_removed = float(restart.get("energy_removed", 0.0))
         res.energy_projections = int(restart.get("energy_projections", 0))
-        for k in ("newton_rejections", "rejected_iterations", "rejected_tangents"):
+        for k in REJECTION_FIELDS:
             setattr(res, k, int(restart.get(k, 0)))
 
     def potential(uu):
@@ -535,9 +540,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                                 "u_damping": u_damping,
                                 "energy_removed": res.energy_removed,
                                 "energy_projections": res.energy_projections,
-                                "newton_rejections": res.newton_rejections,
-                                "rejected_iterations": res.rejected_iterations,
-                                "rejected_tangents": res.rejected_tangents}}
+                                **{k: getattr(res, k) for k in REJECTION_FIELDS}}}
             if on_step(info) is False:
                 res.stopped = "stopped by callback"
                 break
