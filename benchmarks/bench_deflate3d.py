@@ -4,6 +4,8 @@ docs/deflation.md.  Heavy: run by hand, e.g.
     python benchmarks/bench_deflate3d.py timing --levels 16 24 32
     python benchmarks/bench_deflate3d.py newton --levels 16 32 [--designs 0.052,0.048 ...]
     python benchmarks/bench_deflate3d.py timestep --level 16 --designs 0.0113,0.015 --to 0.6
+    python benchmarks/bench_deflate3d.py stall --levels 28 --designs 0.024,0.075 --to 0.4
+    python benchmarks/bench_deflate3d.py bordered --levels 16 32 40
     python benchmarks/bench_deflate3d.py mesh --levels 16 24 32
     python benchmarks/bench_deflate3d.py imperfection --level 24
     python benchmarks/bench_deflate3d.py map --level 16
@@ -29,18 +31,19 @@ OUT = Path(__file__).resolve().parent / "out" / "deflate3d"
 
 
 def _run(hbar=0.052, tbar=0.048, level=16, amp=0.01, method="dynamic", to=0.84, tag=None,
-         newton="full", dt_max=None):
+         newton="full", dt_max=None, stall_check=0):
     from shellgrip.analysis.deflate3d import Deflate3DOptions, deflate3d
     from shellgrip.design import GripperDesign
     from shellgrip.shell.gripper import GripperMesh
 
     d = GripperDesign.from_normalized(hbar, tbar)
-    extra = {} if dt_max is None else {"dt_max": dt_max}
+    extra = ({} if dt_max is None else {"dt_max": dt_max}) | {"stall_check": stall_check}
     opt = Deflate3DOptions(to=to, method=method, mesh=GripperMesh.from_level(level),
                            imperfection=amp, newton=newton, **extra)
     tag = tag or (f"h{hbar:.3f}_t{tbar:.3f}_N{level}_a{amp:g}_{method}"
                   + ("" if newton == "full" else f"_{newton}")
-                  + ("" if dt_max is None else f"_dt{dt_max:g}"))
+                  + ("" if dt_max is None else f"_dt{dt_max:g}")
+                  + ("" if not stall_check else f"_stall{stall_check}"))
     return deflate3d(d, opt, out=OUT / tag, progress=False)
 
 
@@ -116,6 +119,59 @@ def timestep(level, designs, to, dt_maxes=(0.2, 0.1, 0.05, 0.025)):
                   flush=True)
     _print(rows, ["hbar", "tbar", "n_circ", "dt_max", "regime", "onset_dVbar", "onset_method",
                   "M_DC", "M_CF", "increments", "iterations", "completed", "elapsed_s"])
+    return rows
+
+
+def stall(levels, designs, to):
+    """The dynamic path with the stall check off and on (Deflate3DOptions.stall_check):
+    rejected steps and what they cost, the path's metrics, the time."""
+    rows = []
+    for hbar, tbar in designs:
+        for n in levels:
+            for check in (0, 6):
+                res = _run(hbar=hbar, tbar=tbar, level=n, to=to, stall_check=check)
+                r = _row(res) | {"stall_check": check} | res.rejections
+                rows.append(r)
+                print(f"[stall] {hbar} {tbar} N={n} stall_check={check}: "
+                      f"{r['elapsed_s']:.1f} s", flush=True)
+    _print(rows, ["hbar", "tbar", "n_circ", "stall_check", "regime", "M_DC", "M_CF",
+                  "onset_dVbar", "increments", "iterations", "newton_rejections",
+                  "rejected_iterations", "rejected_tangents", "completed", "elapsed_s"])
+    return rows
+
+
+def bordered(levels):
+    """Fill and time of the static path's volume-bordered tangent (default design, no
+    imperfection, reference state): SuperLU's partial pivoting against the symmetric,
+    diagonal-pivot factorisation the path uses (deflate3d._bordered_lu)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from shellgrip.analysis.deflate3d import Deflate3DOptions, _bordered_lu, build_model
+    from shellgrip.design import GripperDesign
+    from shellgrip.shell.gripper import GripperMesh
+
+    rows = []
+    for n in levels:
+        model, _ = build_model(GripperDesign(), Deflate3DOptions(
+            mesh=GripperMesh.from_level(n), imperfection=0.0))
+        u = np.zeros(model.n_free)
+        _, K = model.internal(u)
+        dg = model.volume_derivatives(u)[1] / model.V0
+        A = sp.bmat([[K, sp.csc_matrix(-dg[:, None])], [sp.csr_matrix(dg[None, :]), None]],
+                    format="csc")
+        t0 = time.perf_counter()
+        partial = spla.splu(A, permc_spec="MMD_AT_PLUS_A")
+        t1 = time.perf_counter()
+        lu = _bordered_lu(K.tocsc(), dg)
+        lu.solve(np.ones(A.shape[0]))
+        t2 = time.perf_counter()
+        rows.append({"n_circ": n, "size": A.shape[0],
+                     "partial_nnz": partial.L.nnz + partial.U.nnz, "partial_s": t1 - t0,
+                     "diagonal_nnz": lu.lu.L.nnz + lu.lu.U.nnz, "diagonal_s": t2 - t1,
+                     "fallback": lu.pivoting})
+    _print(rows, ["n_circ", "size", "partial_nnz", "partial_s", "diagonal_nnz", "diagonal_s",
+                  "fallback"])
     return rows
 
 
@@ -251,8 +307,8 @@ def prebuckling(meshes, crease="joint", rigid=False):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("what", choices=["timing", "newton", "timestep", "mesh", "imperfection",
-                                    "map", "axisym", "prebuckling"])
+    p.add_argument("what", choices=["timing", "newton", "timestep", "stall", "bordered",
+                                    "mesh", "imperfection", "map", "axisym", "prebuckling"])
     p.add_argument("--designs", nargs="*", default=["0.052,0.048"],
                    help="newton, timestep: HBAR,TBAR per design")
     p.add_argument("--meshes", nargs="*", default=["16,4,4", "32,8,8"],
@@ -271,6 +327,8 @@ def main():
     rows = {"timing": lambda: timing(a.levels), "mesh": lambda: mesh(a.levels),
             "newton": lambda: newton(a.levels, designs),
             "timestep": lambda: timestep(a.level, designs, a.to),
+            "stall": lambda: stall(a.levels, designs, a.to),
+            "bordered": lambda: bordered(a.levels),
             "imperfection": lambda: imperfection(a.level),
             "map": lambda: design_map(a.level, a.method, a.only),
             "axisym": lambda: axisym(a.levels, a.to),
