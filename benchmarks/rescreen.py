@@ -4,19 +4,21 @@
 
 The screen's class is a pure function of the axisymmetric path it stored (the curve up to
 the first bifurcation, the bifurcation (dVbar, P, n), the first limit point and the
-stroke), so :func:`shellgrip.sweep.screen.screen_regime` can be re-applied to the stored
-rows without rerunning the solver.  The script checks that first: where the rule change
-cannot matter (first bifurcation n outside 3..5) the re-applied class and certainty
-must equal the stored ones.  It then writes a copy of the store whose screen rows carry
-the re-applied classes (beside the store, so its curve files resolve; ``--write COPY``
-names it and keeps it, else it is deleted at the end) and prints
+stroke) and the design (its film clamp ratio), so
+:func:`shellgrip.sweep.screen.screen_regime` can be re-applied to the stored rows without
+rerunning the solver.  The script checks that first: where the rule changes of screen-6
+cannot matter (no bifurcation within the stroke, or a drop before it) the re-applied
+class and certainty must equal the stored ones.  It then writes a copy of the store whose
+screen rows carry the re-applied classes (beside the store, so its curve files resolve;
+``--write COPY`` names it and keeps it, else it is deleted at the end) and prints
 :func:`shellgrip.sweep.screen.screen_agreement` of both stores: all compared designs,
 the random check subset, and the designs whose 3D mesh represents the screen's mode;
 plus which designs the current rules call uncertain and the 3D compute they would need.
 ``shellgrip sweep map COPY`` draws the map of the current rules.
 
-The current rules were revised after seeing the session-6 3D results, so their agreement
-on that store is an in-sample figure, not an independent test.
+The current rules (screen-6) were fitted to the 3D results of sessions 6-8, so their
+agreement on those stores is an in-sample figure, not an independent test; the session-9
+random check (seed 2) was drawn and started before they were fixed.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from shellgrip.analysis.regimes import REGIME_NAMES
-from shellgrip.sweep.screen import screen_agreement, screen_regime
+from shellgrip.sweep.definition import design_from_spec
+from shellgrip.sweep.screen import film_clamp_ratio, screen_agreement, screen_regime
 from shellgrip.sweep.store import SweepStore, latest_per_design
 
 
@@ -44,6 +47,7 @@ def reapply(store, row):
         curve["dVbar"], curve["P_Pa"],
         bifurcation=(bif["dVbar"], bif["P_Pa"], bif["n"]) if bif else None,
         limit=(lim["dVbar"], lim["P_Pa"]) if lim else None, stroke=s["to"],
+        clamp_ratio=film_clamp_ratio(design_from_spec(json.loads(row["design"]))),
         dv_step=s["dv_step"], dc_threshold=s["dc_threshold"], cf_threshold=s["cf_threshold"],
         uncertain_margin=s["uncertain_margin"]), (bif or {}).get("n")
 
@@ -62,7 +66,7 @@ def main(path, write=None):
         for (h, t, _), r in sorted(latest_per_design(st.rows(solver="axisym"),
                                                      ("done",)).items()):
             new, n = reapply(st, r)
-            if (n is None or not 3 <= n <= 5) and (
+            if (n is None or r["onset_method"] == "pressure_drop") and (
                     int(new.regime) != int(r["regime"])
                     or abs(new.certainty - r["certainty"]) > 1e-9):
                 mismatch += 1
@@ -76,7 +80,7 @@ def main(path, write=None):
                                      and s3["elapsed_s"] is not None else None)})
         before = screen_agreement(st)
     print(f"self-check: {len(rows)} screen rows re-applied; {mismatch} differ where the rule "
-          "change cannot matter (n outside 3..5; must be 0)")
+          "change cannot matter (no bifurcation, or a drop first; must be 0)")
 
     out = path.parent / (Path(write).name if write else f".{path.stem}_rescreen.sqlite")
     if out.resolve() == path.resolve():

@@ -12,18 +12,25 @@ V = -np.linspace(0, 0.84, 169)  # readings every 0.005 in dVbar
 S = -V
 
 
-def test_bifurcation_n2_is_constructive_with_stroke_certainty():
-    # linear path, n = 2 at dVbar = -0.21: certainty min(drop 1.0, stroke left
-    # (0.84 - 0.21)/0.84 = 0.75) = 0.75
+def test_bifurcation_n2_is_constructive_with_onset_certainty():
+    # linear path, n = 2 at dVbar = -0.21: certainty min(drop 1.0, onset |0.21 - 0.5| / 0.2
+    # = 1.45) = 1.0; at -0.46 the onset term (0.04 / 0.2 = 0.2) makes it uncertain
     r = screen_regime(V, 1000 * S, bifurcation=(-0.21, 210.0, 2))
     assert r.regime is Regime.CONSTRUCTIVE and r.onset_method == "bifurcation n=2"
-    assert r.certainty == pytest.approx(0.75) and not r.uncertain
+    assert r.certainty == pytest.approx(1.0) and not r.uncertain
     assert r.metrics()["M_CF"] is None and r.metrics()["regime_name"] == "constructive"
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.46, 460.0, 2))
+    assert r.regime is Regime.CONSTRUCTIVE and r.certainty == pytest.approx(0.2)
+    assert r.uncertain
 
 
-def test_late_bifurcation_or_limit_soon_after_is_uncertain():
+def test_late_two_lobe_mode_is_film_and_limit_soon_after_is_uncertain():
+    # n = 2 after |dVbar| = 0.5 (LATE_ONSET): film deformation, certainty (0.8 - 0.5)/0.2
     r = screen_regime(V, 1000 * S, bifurcation=(-0.80, 800.0, 2))
-    assert r.certainty == pytest.approx(0.04 / 0.84) and r.uncertain
+    assert r.regime is Regime.FILM and r.onset_method == "bifurcation n=2"
+    assert r.terms["onset"] == pytest.approx(1.5) and not r.uncertain
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.54, 540.0, 2))
+    assert r.regime is Regime.FILM and r.certainty == pytest.approx(0.2) and r.uncertain
     # limit point at 0.33 after bifurcation at 0.30: (0.33 - 0.30)/0.30 = 0.1
     r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 2), limit=(-0.33, 330.0))
     assert r.certainty == pytest.approx(0.1) and r.uncertain
@@ -45,22 +52,54 @@ def test_drop_before_bifurcation_is_destructive():
     assert r.regime is Regime.CONSTRUCTIVE and r.M_DC == 0.0
 
 
-def test_higher_modes_are_destructive_candidates():
-    # n = 8 at dVbar = -0.36: clamped-cap wrinkling -> destructive, certainty min(drop 1,
-    # stroke (0.84-0.36)/0.84, mode 1) = 0.5714; n = 5 (the smallest destructive n) and
-    # n = 3, 4 (constructive since screen-5) sit next to the boundary: mode term 0.5
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8))
+def test_higher_modes_are_destructive_only_when_the_film_clamps_the_edge():
+    # n = 8 at dVbar = -0.36 with the film 8 x as stiff as the shell's edge: destructive,
+    # certainty min(drop 1, clamp |8 - 4| / 4 = 1) = 1; with 2 x: constructive, clamp 0.5
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=8.0)
     assert r.regime is Regime.DESTRUCTIVE and r.onset_method == "bifurcation n=8"
-    assert r.certainty == pytest.approx(0.48 / 0.84) and not r.uncertain
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 5))
-    assert r.regime is Regime.DESTRUCTIVE and r.terms["mode"] == 0.5
-    assert r.certainty == pytest.approx(0.5)
-    for n in (3, 4):
-        r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, n))
-        assert r.regime is Regime.CONSTRUCTIVE and r.terms["mode"] == 0.5
-        assert "two-lobe" in r.reason and not r.uncertain
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 6))
-    assert r.regime is Regime.DESTRUCTIVE and r.terms["mode"] == 1.0
+    assert r.certainty == pytest.approx(1.0) and "clamp" in r.reason
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=2.0)
+    assert r.regime is Regime.CONSTRUCTIVE and r.certainty == pytest.approx(0.5)
+    assert "free to take the two-lobe mode" in r.reason
+    # next to the boundary: uncertain on either side
+    for kappa, regime in ((4.5, Regime.DESTRUCTIVE), (3.5, Regime.CONSTRUCTIVE)):
+        r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 5), clamp_ratio=kappa)
+        assert r.regime is regime and r.certainty == pytest.approx(0.125) and r.uncertain
+    # the late-onset film rule is for the two-lobe mode only; the clamp rule for n >= 3
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.6, 600.0, 6), clamp_ratio=1.0)
+    assert r.regime is Regime.CONSTRUCTIVE and "onset" not in r.terms
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.3, 300.0, 2), clamp_ratio=50.0)
+    assert r.regime is Regime.CONSTRUCTIVE and "clamp" not in r.terms
+    with pytest.raises(ValueError, match="clamp_ratio"):
+        screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 3))
+
+
+@pytest.mark.parametrize("hbar", [0.01, 0.05])
+def test_film_clamp_ratio_matches_the_axisymmetric_edge_stiffnesses(hbar):
+    # independent answer: the axisymmetric solver's linear stiffness of a free-edged
+    # hemisphere and of a flat disk under a radial ring load at the edge (the closed forms
+    # in film_clamp_ratio: Geckeler's approximation, exact plane stress)
+    from shellgrip.axisym.mesh import Branch, MeridianMesh, dome_mesh, graded_nodes
+    from shellgrip.axisym.model import AxisymModel
+    from shellgrip.design import Dome, GripperDesign
+    from shellgrip.sweep.screen import film_clamp_ratio
+
+    g = GripperDesign.from_normalized(hbar, 0.05)
+
+    def edge_compliance(mesh, node):
+        m = AxisymModel(mesh)
+        _, _, K = m.energy_derivatives(np.zeros(m.n_dof))
+        K = K.toarray() if hasattr(K, "toarray") else np.asarray(K)
+        f = np.zeros(m.n_dof)
+        f[m.index[node, 0]] = 1.0  # unit total ring force: line load 1 / (2 pi R)
+        return np.linalg.solve(K, f)[m.index[node, 0]] * m.sign[node, 0] * 2 * math.pi * g.R
+
+    dome = Dome.from_normalized(hbar, math.pi / 2, R=g.R, material=g.shell)
+    shell = dome_mesh(dome, 60)
+    film = MeridianMesh((Branch("film", "plate", g.R, graded_nodes(0.0, g.R, 12, "start", 0.75),
+                                g.t, g.film, start="free", end="axis"),))
+    kappa = edge_compliance(shell, shell.n_nodes - 1) / edge_compliance(film, 0)
+    assert abs(film_clamp_ratio(g) / kappa - 1) < 0.01
 
 
 def test_no_bifurcation_is_film_deformation():

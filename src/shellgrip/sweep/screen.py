@@ -4,41 +4,46 @@ An APPROXIMATION, not the 3D classification of SPEC section 5.  The axisymmetric
 exact until the shell leaves axisymmetry (the first non-axisymmetric bifurcation, wave
 number n >= 1); after it the axisymmetric branch is no longer the one the gripper follows,
 and M_CF (an n = 2 measure) cannot be computed at all.  So the screen uses what the
-axisymmetric analysis does show:
+axisymmetric analysis does show, plus one closed-form stiffness ratio (screen-6, session
+9; the rules of screen-5 and earlier are in docs/sweep.md):
 
 1. **destructive candidate** -- the axisymmetric path itself drops in pressure before any
    non-axisymmetric bifurcation: M_DC of the curve up to the bifurcation (or the whole
    stroke), resampled at the uniform dVbar step, exceeds the M_DC threshold (a snap of the
    clamped-cap kind, SPEC section 5 regime 1);
-2. **constructive candidate** -- otherwise, a first bifurcation with n = 2: the free-dome
-   two-lobe mode (SPEC section 3) appears; the 3D M_CF above threshold is assumed, not
-   computed;
-3. **destructive candidate** -- otherwise, a first bifurcation with n >= 5
-   (:data:`DESTRUCTIVE_MIN_N`): a wrinkling mode of a shell whose edge the film holds like
-   a clamp (clamped spherical caps buckle in such modes and snap); the snap itself is
-   assumed, not computed.  A first bifurcation with n = 3 or 4 is a constructive
-   candidate: the 3D runs of such designs end in the two-lobe mode (until screen-4 rule 3
-   started at n = 3 and was wrong on every one of them);
-4. **film deformation candidate** -- otherwise (no bifurcation within the stroke and no
-   drop: the shell stays axisymmetric, the film takes the volume).
+2. **film deformation candidate** -- otherwise, no bifurcation within the stroke, or a
+   first bifurcation in the two-lobe mode n = 2 later than |dVbar| = :data:`LATE_ONSET`:
+   the shell stays axisymmetric (or takes the two-lobe mode too late to ovalise past the
+   M_CF threshold), the film takes the volume;
+3. **destructive candidate** -- otherwise, a first bifurcation with n >= 3 (not the
+   two-lobe mode) in a design whose film clamps the shell's edge: the film's radial edge
+   stiffness is at least :data:`CLAMP_RATIO` times the shell's
+   (:func:`film_clamp_ratio`; SPEC section 5: "the film acts as a clamp and the shell
+   snaps like a clamped spherical cap"); the snap itself is assumed, not computed;
+4. **constructive candidate** -- otherwise (a first bifurcation with n = 2, the free-dome
+   two-lobe mode of SPEC section 3, or n >= 3 with an edge the film does not clamp: the
+   3D runs of such designs end in the two-lobe mode).
 
-An n = 1 first bifurcation (only if n = 1 is among the checked harmonics) is reported as
-a constructive candidate with certainty 0, i.e. always left to 3D.
+An n = 1 first bifurcation (only if n = 1 is among the checked harmonics) goes through the
+same rules with certainty 0, i.e. is always left to 3D.
+
+The two constants of rules 2 and 3 are fitted to the 3D runs of sessions 6-8 (in sample,
+docs/sweep.md); the ratio of rule 3 is a closed-form linear estimate (Geckeler's edge
+stiffness of the hemisphere, checked against the axisymmetric solver in the tests).
 
 Certainty (>= 0; 0 on a class boundary), the smallest of the terms that apply:
 
 * drop: (M_DC - t_DC) / t_DC for rule 1, (t_DC - M_DC) / t_DC otherwise (how far from a
   snap);
-* stroke_left (rules 2, 3): (stroke - s_B) / stroke -- a bifurcation just before the end
-  of the stroke leaves little stroke for the post-buckling that decides the regime;
-* limit_after (rules 2, 3): (s_L - s_B) / s_B when an axisymmetric limit point follows the
+* onset (a first bifurcation with n = 2): |s_B - LATE_ONSET| / :data:`ONSET_SCALE`;
+* clamp (rules 3, 4 with n >= 3): |kappa - CLAMP_RATIO| / CLAMP_RATIO;
+* limit_after (rules 3, 4): (s_L - s_B) / s_B when an axisymmetric limit point follows the
   bifurcation at s_L (only when the path was followed past the bifurcation);
-* mode (rules 2, 3): 0 for n = 1, 0.5 for n = 3, 4, 5 (next to the rule-3 boundary),
-  else 1;
-* film (rule 4): (s_B - stroke) / stroke when the first bifurcation is known beyond the
-  stroke, or the solver's stability margin at the end of the stroke when it gives one;
-  when neither is known there is no such term (the margin to the nearest bifurcation is
-  not available).
+* mode: 0 for n = 1;
+* film (rule 2 without a bifurcation): (s_B - stroke) / stroke when the first bifurcation
+  is known beyond the stroke, or the solver's stability margin at the end of the stroke
+  when it gives one; when neither is known there is no such term (the margin to the
+  nearest bifurcation is not available).
 
 These terms are heuristics of the screen, not error bounds.
 
@@ -98,12 +103,49 @@ class ScreenResult:
                 "certainty": self.certainty, "uncertain": int(self.uncertain)}
 
 
-#: the smallest first-bifurcation wave number the screen reads as a snap (rule 3).  Until
-#: screen-4 it was 3; the 3D runs (N = 16, whose mesh represents n <= 4) of every design
-#: with n = 3 or 4 came out constructive (12 of 12 in session 4, 13 of 13 in session 6), so
-#: since screen-5 n = 3, 4 are constructive candidates.  An approximation fitted to those
-#: runs (in-sample), not a derived bound.
-DESTRUCTIVE_MIN_N = 5
+#: film / shell radial edge stiffness (:func:`film_clamp_ratio`) from which a design whose
+#: first bifurcation has n >= 3 is a destructive candidate (rule 3).  Fitted to the
+#: mode-resolving 3D runs of the session-8 random check (in sample): the destructive thin
+#: shells there have kappa >= 4.8, the constructive ones <= 3.4 but one on the M_DC threshold
+#: (kappa 9.2, M_DC 0.14); 4 lies between.  An approximation, not a derived bound.
+CLAMP_RATIO = 4.0
+
+#: |dVbar| of a first n = 2 bifurcation beyond which the screen expects film deformation
+#: (rule 2): too little stroke is left for the two-lobe mode to ovalise the equator past the M_CF
+#: threshold.  Fitted to the 3D runs of sessions 6-8 (in sample): two-lobe constructive up
+#: to a first bifurcation at 0.452, film deformation from 0.522 on (and one at 0.432,
+#: M_CF 0.09 on the threshold).  Not applied to n >= 3: the 3D runs of such designs with
+#: first bifurcations at 0.51-0.52 ((0.0303, 0.045), (0.0367, 0.07)) are constructive.  An
+#: approximation, not a derived bound.
+LATE_ONSET = 0.5
+
+#: scale of the certainty term of rule 2, |s_B - LATE_ONSET| / ONSET_SCALE: with the
+#: uncertain margin 0.25 a design within 0.05 of LATE_ONSET is uncertain, about the gap
+#: between the in-sample classes (0.452 .. 0.522).  A heuristic like the other terms.
+ONSET_SCALE = 0.2
+
+
+def film_clamp_ratio(design) -> float:
+    """kappa = k_film / k_shell, how firmly the film holds the shell's edge (radially).
+
+    A LINEAR, SMALL-STRAIN ESTIMATE.  k_shell = E_s h / (2 R lambda), lambda =
+    (3 (1 - nu_s^2))^(1/4) sqrt(R / h): the radial line load per unit radial displacement
+    at the free edge of a hemisphere, Geckeler's approximation of the edge-loaded spherical
+    shell (Timoshenko & Woinowsky-Krieger, Theory of Plates and Shells, 2nd ed. 1959,
+    section 131, with the edge at 90 degrees; the tests check it against the axisymmetric
+    solver, within 0.5 % for hbar <= 0.05).  k_film = E_f t / ((1 - nu_f) R): the edge
+    load per unit radial displacement of a flat disk of radius R in plane stress (exact in
+    linear elasticity).  E and nu are the materials' small-strain values.
+
+    Args:
+        design: a :class:`shellgrip.design.GripperDesign` (R, h, t, shell, film).
+    """
+    E_s, nu_s = design.shell.E, design.shell.nu
+    E_f, nu_f = design.film.E, design.film.nu
+    lam = (3.0 * (1.0 - nu_s**2)) ** 0.25 * math.sqrt(design.R / design.h)
+    k_shell = E_s * design.h / (2.0 * design.R * lam)
+    k_film = E_f * design.t / ((1.0 - nu_f) * design.R)
+    return float(k_film / k_shell)
 
 
 def screen_regime(
@@ -115,10 +157,13 @@ def screen_regime(
     stroke: float = 0.84,
     bifurcation_beyond: float | None = None,
     end_margin: float | None = None,
+    clamp_ratio: float | None = None,
     dv_step: float = DV_STEP,
     dc_threshold: float = DC_THRESHOLD,
     cf_threshold: float = CF_THRESHOLD,
     uncertain_margin: float = 0.25,
+    clamp_threshold: float = CLAMP_RATIO,
+    late_onset: float = LATE_ONSET,
 ) -> ScreenResult:
     """Screen a design from its axisymmetric deflation.
 
@@ -132,9 +177,12 @@ def screen_regime(
             (known from an extended run), else None.
         end_margin: the solver's relative stability margin at the end of the stroke (0 at a
             bifurcation), else None.
+        clamp_ratio: the design's :func:`film_clamp_ratio`; needed (ValueError otherwise)
+            when the first bifurcation has n >= 3.
         dv_step, dc_threshold, cf_threshold: SPEC section 5 parameters (cf_threshold is
             recorded, not used: M_CF is not available on the axisymmetric path).
         uncertain_margin: certainty below which the design is uncertain.
+        clamp_threshold, late_onset: the constants of rules 3 and 2 (module docstring).
     """
     del cf_threshold  # documented above: the screen cannot evaluate M_CF
     v = np.asarray(dVbar, dtype=float)
@@ -142,6 +190,9 @@ def screen_regime(
     s = np.abs(v - v[0])
     s_B = abs(bifurcation[0] - v[0]) if bifurcation is not None else None
     n_B = int(bifurcation[2]) if bifurcation is not None else None
+    if n_B is not None and n_B >= 3 and clamp_ratio is None:
+        raise ValueError(f"a first bifurcation with n = {n_B} needs the design's clamp_ratio "
+                         "(shellgrip.sweep.screen.film_clamp_ratio)")
     keep = s <= s_B + 1e-12 if s_B is not None else np.ones(s.size, bool)
     if keep.sum() >= 2 and np.ptp(s[keep]) >= dv_step:
         m_dc, k = drop_metric(v[keep], p[keep], dv_step)
@@ -155,44 +206,52 @@ def screen_regime(
         onset = (float(vr[k]), float(pr[k]), "pressure_drop")
         reason = (f"the axisymmetric path drops by {100 * m_dc:.1f} % between volume steps "
                   f"before any non-axisymmetric bifurcation")
+    elif bifurcation is None:
+        terms["drop"] = (dc_threshold - m_dc) / dc_threshold
+        regime = Regime.FILM
+        onset = (math.nan, math.nan, "none")
+        if bifurcation_beyond is not None:
+            terms["bifurcation_beyond"] = (bifurcation_beyond - stroke) / stroke
+        if end_margin is not None:
+            terms["end_margin"] = float(end_margin)
+        reason = "no bifurcation and no pressure drop over the stroke"
     else:
         terms["drop"] = (dc_threshold - m_dc) / dc_threshold
-        if bifurcation is not None:
-            regime = (Regime.CONSTRUCTIVE if n_B < DESTRUCTIVE_MIN_N
-                      else Regime.DESTRUCTIVE)
-            onset = (float(bifurcation[0]), float(bifurcation[1]), f"bifurcation n={n_B}")
-            terms["stroke_left"] = (stroke - s_B) / stroke
+        if n_B == 2:
+            terms["onset"] = abs(s_B - late_onset) / ONSET_SCALE
+        if n_B == 1:  # not a regime signature: always 3D
+            terms["mode"] = 0.0
+        onset = (float(bifurcation[0]), float(bifurcation[1]), f"bifurcation n={n_B}")
+        where = f"n={n_B} at dVbar={bifurcation[0]:.3f}"
+        if n_B == 2 and s_B > late_onset:
+            regime = Regime.FILM
+            reason = (f"the two-lobe mode comes late ({where}, after |dVbar| = "
+                      f"{late_onset:g}): the film takes the volume")
+        else:
             if limit is not None and abs(limit[0] - v[0]) > s_B:
                 terms["limit_after"] = (abs(limit[0] - v[0]) - s_B) / max(s_B, 1e-12)
-            # n = 1: not a regime signature, always 3D; next to the n = 4 | 5 boundary
-            # (n = 3..5) a lower weight; n = 2 and n >= 6 are the clear cases
-            terms["mode"] = (0.0 if n_B == 1 else
-                             0.5 if DESTRUCTIVE_MIN_N - 2 <= n_B <= DESTRUCTIVE_MIN_N
-                             else 1.0)
-            if n_B == 2:
-                reason = (f"the shell leaves axisymmetry in the two-lobe n=2 mode at "
-                          f"dVbar={bifurcation[0]:.3f} without a prior pressure drop")
-            elif n_B == 1:
-                reason = (f"first bifurcation is n=1 (not the two-lobe mode) at "
-                          f"dVbar={bifurcation[0]:.3f}: left to 3D")
-            elif n_B < DESTRUCTIVE_MIN_N:
-                reason = (f"first bifurcation is n={n_B} at dVbar={bifurcation[0]:.3f}; the "
-                          f"3D runs of such designs end in the two-lobe mode (sessions 4, 6)")
+            if n_B >= 3:
+                terms["clamp"] = abs(clamp_ratio - clamp_threshold) / clamp_threshold
+            if n_B >= 3 and clamp_ratio >= clamp_threshold:
+                regime = Regime.DESTRUCTIVE
+                reason = (f"first bifurcation {where} is not the two-lobe mode, and the "
+                          f"film's radial edge stiffness is {clamp_ratio:.2f} x the shell's "
+                          f"(>= {clamp_threshold:g}): it holds the edge like a clamp")
             else:
-                reason = (f"first bifurcation is the n={n_B} wrinkling mode of an edge-held "
-                          f"(clamped-cap-like) shell at dVbar={bifurcation[0]:.3f}")
-        else:
-            regime = Regime.FILM
-            onset = (math.nan, math.nan, "none")
-            if bifurcation_beyond is not None:
-                terms["bifurcation_beyond"] = (bifurcation_beyond - stroke) / stroke
-            if end_margin is not None:
-                terms["end_margin"] = float(end_margin)
-            reason = "no bifurcation and no pressure drop over the stroke"
+                regime = Regime.CONSTRUCTIVE
+                if n_B == 2:
+                    reason = (f"the shell leaves axisymmetry in the two-lobe {where} without "
+                              f"a prior pressure drop")
+                elif n_B == 1:
+                    reason = f"first bifurcation is {where} (not the two-lobe mode): left to 3D"
+                else:
+                    reason = (f"first bifurcation {where}, but the film's radial edge "
+                              f"stiffness is only {clamp_ratio:.2f} x the shell's (< "
+                              f"{clamp_threshold:g}): the edge is free to take the two-lobe "
+                              f"mode")
     certainty = float(max(0.0, min(terms.values())))
     return ScreenResult(regime, certainty, certainty < uncertain_margin, float(m_dc), *onset,
                         reason, terms)
-
 
 
 #: store meta entry recording the random designs a screened sweep checked in 3D
