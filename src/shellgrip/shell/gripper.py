@@ -93,10 +93,12 @@ def batched_kernels(density, scale: float = 1.0):
     """Jitted, element-vmapped (energy, gradient, Hessian) of ``scale * density(k(q), ref)``
     for (m, 21) element vectors and the batched ``ref``.
 
-    The Hessian is forward-over-reverse (``jacfwd(grad)``) of the whole element energy:
-    measured 4-7 times faster per call on this problem than chaining by hand through the
-    six form components (whose second derivative then dominates), for a longer compile
-    that the persistent compilation cache pays once.
+    The Hessian is forward-over-reverse (``jacfwd(grad)``) of the whole element energy,
+    for a longer compile that the persistent compilation cache pays once.  It was chosen
+    over chaining by hand through the six form components after a one-off timing that
+    suggested 4-7 times faster; side by side on the free dome
+    (``benchmarks/bench_shell.py --kernels``, session 8) the two take the same time
+    within this machine's noise (1.0-1.2x), so no speed-up is claimed.
     """
     import jax
 
