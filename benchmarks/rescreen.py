@@ -24,7 +24,6 @@ random check (seed 2) was drawn and started before they were fixed.
 from __future__ import annotations
 
 import json
-import shutil
 import sqlite3
 import sys
 from pathlib import Path
@@ -85,7 +84,13 @@ def main(path, write=None):
     out = path.parent / (Path(write).name if write else f".{path.stem}_rescreen.sqlite")
     if out.resolve() == path.resolve():
         sys.exit("--write must name a new file beside the store, not the store itself")
-    shutil.copy(path, out)
+    # the SQLite backup API, not a file copy: a store being written (WAL mode) keeps its
+    # newest rows in the -wal file, which a copy of the main file would leave behind
+    src, dst = sqlite3.connect(f"file:{path}?mode=ro", uri=True), sqlite3.connect(out)
+    with dst:
+        src.backup(dst)
+    src.close()
+    dst.close()
     try:
         con = sqlite3.connect(out)
         with con:
