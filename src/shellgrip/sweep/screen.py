@@ -132,10 +132,11 @@ def film_clamp_ratio(design) -> float:
     (3 (1 - nu_s^2))^(1/4) sqrt(R / h): the radial line load per unit radial displacement
     at the free edge of a hemisphere, Geckeler's approximation of the edge-loaded spherical
     shell (Timoshenko & Woinowsky-Krieger, Theory of Plates and Shells, 2nd ed. 1959,
-    section 131, with the edge at 90 degrees; the tests check it against the axisymmetric
-    solver, within 0.5 % for hbar <= 0.05).  k_film = E_f t / ((1 - nu_f) R): the edge
-    load per unit radial displacement of a flat disk of radius R in plane stress (exact in
-    linear elasticity).  E and nu are the materials' small-strain values.
+    ch. 16, with the edge at 90 degrees; the tests check it against the axisymmetric
+    solver: within 1 %, 0.1 % at hbar 0.01 and 0.4 % at 0.05).  k_film = E_f t / ((1 -
+    nu_f) R): the edge load per unit radial displacement of a flat disk of radius R in
+    plane stress (exact in linear elasticity).  E and nu are the materials' small-strain
+    values.
 
     Args:
         design: a :class:`shellgrip.design.GripperDesign` (R, h, t, shell, film).
