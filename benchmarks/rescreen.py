@@ -31,24 +31,20 @@ from pathlib import Path
 import numpy as np
 
 from shellgrip.analysis.regimes import REGIME_NAMES
-from shellgrip.sweep.definition import design_from_spec
-from shellgrip.sweep.screen import film_clamp_ratio, screen_agreement, screen_regime
+from shellgrip.sweep.definition import SweepSettings, design_from_spec
+from shellgrip.sweep.screen import screen_agreement, screen_deflation
 from shellgrip.sweep.store import SweepStore, latest_per_design
 
 
 def reapply(store, row):
     """(ScreenResult of the current rules, first bifurcation n or None) of a screen row."""
     d = json.loads(row["details"])
-    s = json.loads(row["settings"])
     curve = store.read_curve(row)
     bif, lim = d.get("first_bifurcation"), d.get("first_limit_point")
-    return screen_regime(
-        curve["dVbar"], curve["P_Pa"],
-        bifurcation=(bif["dVbar"], bif["P_Pa"], bif["n"]) if bif else None,
-        limit=(lim["dVbar"], lim["P_Pa"]) if lim else None, stroke=s["to"],
-        clamp_ratio=film_clamp_ratio(design_from_spec(json.loads(row["design"]))),
-        dv_step=s["dv_step"], dc_threshold=s["dc_threshold"], cf_threshold=s["cf_threshold"],
-        uncertain_margin=s["uncertain_margin"]), (bif or {}).get("n")
+    return screen_deflation(curve["dVbar"], curve["P_Pa"], bif, lim,
+                            design_from_spec(json.loads(row["design"])),
+                            SweepSettings.from_dict(json.loads(row["settings"]))), \
+        (bif or {}).get("n")
 
 
 def _share(g) -> str:

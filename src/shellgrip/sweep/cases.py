@@ -123,7 +123,7 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
     except ImportError as exc:
         raise SolverUnavailable(f"the axisymmetric deflation is not available ({exc})") \
             from None
-    from shellgrip.sweep.screen import film_clamp_ratio, screen_regime
+    from shellgrip.sweep.screen import film_clamp_ratio, screen_deflation
 
     opts = dict(settings.options)
     harmonics = tuple(int(n) for n in opts.pop("harmonics", screen_harmonics(design.hbar)))
@@ -137,12 +137,7 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
                   stop_at_bifurcation=True, mesh=mesh, **opts)
     bif, lim = res.first_bifurcation, res.first_limit_point
     v, p = np.asarray(res.dVbar), np.asarray(res.P_Pa)
-    kappa = film_clamp_ratio(design)
-    scr = screen_regime(
-        v, p, bifurcation=(bif["dVbar"], bif["P_Pa"], bif["n"]) if bif else None,
-        limit=(lim["dVbar"], lim["P_Pa"]) if lim else None, stroke=settings.to,
-        clamp_ratio=kappa, dv_step=settings.dv_step, dc_threshold=settings.dc_threshold,
-        cf_threshold=settings.cf_threshold, uncertain_margin=settings.uncertain_margin)
+    scr = screen_deflation(v, p, bif, lim, design, settings)
     if not res.completed and bif is None and scr.regime != 1:
         raise CaseStopped(f"axisymmetric deflation stopped at dVbar = {v[-1]:.4f} before the "
                           f"screen could decide: {res.message}",
@@ -150,7 +145,7 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
                            "mesh": res.mesh})
     details = {
         "screen": True, "reason": scr.reason, "certainty_terms": scr.terms,
-        "clamp_ratio": kappa,
+        "clamp_ratio": film_clamp_ratio(design),
         "first_bifurcation": bif, "first_limit_point": lim,
         "contact_start": res.contact_start, "completed": res.completed,
         "message": res.message, "harmonics": list(harmonics), "mesh": res.mesh,

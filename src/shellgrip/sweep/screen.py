@@ -255,6 +255,24 @@ def screen_regime(
                         reason, terms)
 
 
+def screen_deflation(dVbar, P, first_bifurcation, first_limit_point, design,
+                     settings) -> ScreenResult:
+    """:func:`screen_regime` of an axisymmetric deflation of ``design``: its path, its first
+    bifurcation and limit point (the dicts of
+    :class:`shellgrip.analysis.deflate.DeflationResult`, or None), the design's
+    :func:`film_clamp_ratio`, and the stroke, dVbar step, thresholds and uncertain margin
+    of ``settings`` (a :class:`shellgrip.sweep.definition.SweepSettings`).  The one place
+    the sweep's screen cases and ``benchmarks/rescreen.py`` (re-applying the rules to
+    stored rows) call the rules from."""
+    bif, lim = first_bifurcation, first_limit_point
+    return screen_regime(
+        dVbar, P, bifurcation=(bif["dVbar"], bif["P_Pa"], bif["n"]) if bif else None,
+        limit=(lim["dVbar"], lim["P_Pa"]) if lim else None, stroke=settings.to,
+        clamp_ratio=film_clamp_ratio(design), dv_step=settings.dv_step,
+        dc_threshold=settings.dc_threshold, cf_threshold=settings.cf_threshold,
+        uncertain_margin=settings.uncertain_margin)
+
+
 #: store meta entry recording the random designs a screened sweep checked in 3D
 CHECK_META = "screen_check"
 
