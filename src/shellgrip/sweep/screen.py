@@ -106,8 +106,9 @@ class ScreenResult:
 #: film / shell radial edge stiffness (:func:`film_clamp_ratio`) from which a design whose
 #: first bifurcation has n >= 3 is a destructive candidate (rule 3).  Fitted to the
 #: mode-resolving 3D runs of the session-8 random check (in sample): the destructive thin
-#: shells there have kappa >= 4.8, the constructive ones <= 3.4 but one on the M_DC threshold
-#: (kappa 9.2, M_DC 0.14); 4 lies between.  An approximation, not a derived bound.
+#: shells there have kappa >= 4.8 (one provisional), the constructive ones <= 3.4 but one on
+#: the M_DC threshold (kappa 9.2, M_DC 0.14); 4 lies between.  An approximation, not a
+#: derived bound.
 CLAMP_RATIO = 4.0
 
 #: |dVbar| of a first n = 2 bifurcation beyond which the screen expects film deformation
