@@ -42,7 +42,7 @@ import numpy as np
 from shellgrip.analysis import regimes
 from shellgrip.shell.contact import film_shell_gap
 from shellgrip.shell.gripper import GripperMesh, GripperModel, gripper_model
-from shellgrip.solvers.dynamics import REJECTION_FIELDS
+from shellgrip.solvers.dynamics import REJECTION_FIELDS, DynamicsOptions
 
 METHODS = ("dynamic", "static", "arclength")  # "arclength" is a name for "static"
 CSV_FIELDS = ("increment", "time_s", "dVbar", "P_Pa", "P_norm", "kinetic_J", "strain_J",
@@ -182,10 +182,7 @@ class Deflate3DOptions:
                              f"{self.imperfection!r}")
         if not (self.period > 0):
             raise ValueError(f"period must be > 0 s, got {self.period!r}")
-        if not (isinstance(self.stall_check, int)
-                and (self.stall_check == 0 or self.stall_check > 3)):
-            raise ValueError(f"stall_check must be 0 (off) or an iteration number > 3, got "
-                             f"{self.stall_check!r}")
+        DynamicsOptions(stall_check=self.stall_check)  # the integrator's own check of it
         if self.damping_stiffness not in ("psd", "tangent"):
             raise ValueError(f"damping_stiffness must be 'psd' or 'tangent', got "
                              f"{self.damping_stiffness!r}")
@@ -764,7 +761,7 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
     ``diagnostics``: receives energy_removed_J and energy_projections (velocity
     projections of the energy check) and :data:`REJECTION_KEYS` (the steps whose Newton
     iteration failed and what they cost)."""
-    from shellgrip.solvers.dynamics import DynamicsError, DynamicsOptions, DynamicsSystem, integrate
+    from shellgrip.solvers.dynamics import DynamicsError, DynamicsSystem, integrate
 
     V0 = model.V0
     rate = -o.to * V0 / o.period
