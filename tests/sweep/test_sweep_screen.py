@@ -13,23 +13,24 @@ S = -V
 
 
 def test_bifurcation_n2_is_constructive_with_onset_certainty():
-    # linear path, n = 2 at dVbar = -0.21: certainty min(drop 1.0, onset |0.21 - 0.5| / 0.2
-    # = 1.45) = 1.0; at -0.46 the onset term (0.04 / 0.2 = 0.2) makes it uncertain
+    # linear path, n = 2 at dVbar = -0.21: certainty min(drop 1.0, onset |0.21 - 0.455| /
+    # 0.2 = 1.225) = 1.0; at -0.415 the onset term (0.04 / 0.2 = 0.2) makes it uncertain
     r = screen_regime(V, 1000 * S, bifurcation=(-0.21, 210.0, 2))
     assert r.regime is Regime.CONSTRUCTIVE and r.onset_method == "bifurcation n=2"
     assert r.certainty == pytest.approx(1.0) and not r.uncertain
     assert r.metrics()["M_CF"] is None and r.metrics()["regime_name"] == "constructive"
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.46, 460.0, 2))
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.415, 415.0, 2))
     assert r.regime is Regime.CONSTRUCTIVE and r.certainty == pytest.approx(0.2)
     assert r.uncertain
 
 
 def test_late_two_lobe_mode_is_film_and_limit_soon_after_is_uncertain():
-    # n = 2 after |dVbar| = 0.5 (LATE_ONSET): film deformation, certainty (0.8 - 0.5)/0.2
+    # n = 2 after |dVbar| = 0.455 (LATE_ONSET): film deformation, certainty
+    # (0.8 - 0.455) / 0.2
     r = screen_regime(V, 1000 * S, bifurcation=(-0.80, 800.0, 2))
     assert r.regime is Regime.FILM and r.onset_method == "bifurcation n=2"
-    assert r.terms["onset"] == pytest.approx(1.5) and not r.uncertain
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.54, 540.0, 2))
+    assert r.terms["onset"] == pytest.approx(1.725) and not r.uncertain
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.495, 495.0, 2))
     assert r.regime is Regime.FILM and r.certainty == pytest.approx(0.2) and r.uncertain
     # limit point at 0.33 after bifurcation at 0.30: (0.33 - 0.30)/0.30 = 0.1
     r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 2), limit=(-0.33, 330.0))
@@ -53,16 +54,16 @@ def test_drop_before_bifurcation_is_destructive():
 
 
 def test_higher_modes_are_destructive_only_when_the_film_clamps_the_edge():
-    # n = 8 at dVbar = -0.36 with the film 8 x as stiff as the shell's edge: destructive,
-    # certainty min(drop 1, clamp |8 - 4| / 4 = 1) = 1; with 2 x: constructive, clamp 0.5
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=8.0)
+    # n = 8 at dVbar = -0.36 with the film 10 x as stiff as the shell's edge: destructive,
+    # certainty min(drop 1, clamp |10 - 5| / 5 = 1) = 1; with 2.5 x: constructive, clamp 0.5
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=10.0)
     assert r.regime is Regime.DESTRUCTIVE and r.onset_method == "bifurcation n=8"
     assert r.certainty == pytest.approx(1.0) and "clamp" in r.reason
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=2.0)
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=2.5)
     assert r.regime is Regime.CONSTRUCTIVE and r.certainty == pytest.approx(0.5)
     assert "free to take the two-lobe mode" in r.reason
     # next to the boundary: uncertain on either side
-    for kappa, regime in ((4.5, Regime.DESTRUCTIVE), (3.5, Regime.CONSTRUCTIVE)):
+    for kappa, regime in ((5.625, Regime.DESTRUCTIVE), (4.375, Regime.CONSTRUCTIVE)):
         r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 5), clamp_ratio=kappa)
         assert r.regime is regime and r.certainty == pytest.approx(0.125) and r.uncertain
     # the late-onset film rule is for the two-lobe mode only; the clamp rule for n >= 3

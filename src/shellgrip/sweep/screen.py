@@ -5,7 +5,8 @@ exact until the shell leaves axisymmetry (the first non-axisymmetric bifurcation
 number n >= 1); after it the axisymmetric branch is no longer the one the gripper follows,
 and M_CF (an n = 2 measure) cannot be computed at all.  So the screen uses what the
 axisymmetric analysis does show, plus one closed-form stiffness ratio (screen-6, session
-9; the rules of screen-5 and earlier are in docs/sweep.md):
+9, with the constants refitted as screen-7 in session 10; the rules of screen-5 and
+earlier are in docs/sweep.md):
 
 1. **destructive candidate** -- the axisymmetric path itself drops in pressure before any
    non-axisymmetric bifurcation: M_DC of the curve up to the bifurcation (or the whole
@@ -27,7 +28,7 @@ axisymmetric analysis does show, plus one closed-form stiffness ratio (screen-6,
 An n = 1 first bifurcation (only if n = 1 is among the checked harmonics) goes through the
 same rules with certainty 0, i.e. is always left to 3D.
 
-The two constants of rules 2 and 3 are fitted to the 3D runs of sessions 6-8 (in sample,
+The two constants of rules 2 and 3 are fitted to the 3D runs of sessions 6-9 (in sample,
 docs/sweep.md); the ratio of rule 3 is a closed-form linear estimate (Geckeler's edge
 stiffness of the hemisphere, checked against the axisymmetric solver in the tests).
 
@@ -104,25 +105,28 @@ class ScreenResult:
 
 
 #: film / shell radial edge stiffness (:func:`film_clamp_ratio`) from which a design whose
-#: first bifurcation has n >= 3 is a destructive candidate (rule 3).  Fitted to the
-#: mode-resolving 3D runs of the session-8 random check (in sample): the destructive thin
-#: shells there have kappa >= 4.8 (one provisional), the constructive ones <= 3.4 but one on
-#: the M_DC threshold (kappa 9.2, M_DC 0.14); 4 lies between.  An approximation, not a
-#: derived bound.
-CLAMP_RATIO = 4.0
+#: first bifurcation has n >= 3 is a destructive candidate (rule 3).  Screen-7 (session 10)
+#: refitted it to the mode-resolving 3D runs of sessions 8-9 (in sample): constructive up
+#: to kappa 4.78 with M_DC <= 0.10 ((0.024, 0.06 .. 0.07), (0.0303, 0.085)), destructive
+#: from 5.12 ((0.024, 0.075), M_DC 0.152); 5 lies between.  Above it three constructive
+#: runs sit just under the M_DC threshold (kappa 7.6, 9.2, 15.8; M_DC 0.124-0.141).  An
+#: approximation, not a derived bound.
+CLAMP_RATIO = 5.0
 
 #: |dVbar| of a first n = 2 bifurcation beyond which the screen expects film deformation
-#: (rule 2): too little stroke is left for the two-lobe mode to ovalise the equator past the M_CF
-#: threshold.  Fitted to the 3D runs of sessions 6-8 (in sample): two-lobe constructive up
-#: to a first bifurcation at 0.452, film deformation from 0.522 on (and one at 0.432,
-#: M_CF 0.09 on the threshold).  Not applied to n >= 3: the 3D runs of such designs with
-#: first bifurcations at 0.51-0.52 ((0.0303, 0.045), (0.0367, 0.07)) are constructive.  An
-#: approximation, not a derived bound.
-LATE_ONSET = 0.5
+#: (rule 2): too little stroke is left for the two-lobe mode to ovalise the equator past the
+#: M_CF threshold.  Screen-7 (session 10) refitted it to the 3D runs of sessions 6-9 (in
+#: sample): two-lobe constructive up to a first bifurcation at 0.452, film deformation
+#: from 0.458 on (six thick-shell film designs of session 9 at 0.458-0.495, which
+#: screen-6's 0.5 called constructive; and one at 0.432, M_CF 0.09 on the threshold).  Not
+#: applied to n >= 3: the 3D runs of such designs with first bifurcations at 0.51-0.53
+#: ((0.0303, 0.045), (0.0367, 0.07), (0.043, 0.095)) are constructive.  An approximation,
+#: not a derived bound.
+LATE_ONSET = 0.455
 
 #: scale of the certainty term of rule 2, |s_B - LATE_ONSET| / ONSET_SCALE: with the
-#: uncertain margin 0.25 a design within 0.05 of LATE_ONSET is uncertain, about the gap
-#: between the in-sample classes (0.452 .. 0.522).  A heuristic like the other terms.
+#: uncertain margin 0.25 a design within 0.05 of LATE_ONSET is uncertain.  A heuristic like
+#: the other terms.
 ONSET_SCALE = 0.2
 
 
