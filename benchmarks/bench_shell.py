@@ -3,6 +3,7 @@ against DOFs, peak memory (the CalculiX comparison is benchmarks/bench_calculix.
 
 Run:  python benchmarks/bench_shell.py [--quick] [--max-dofs 100000]
       python benchmarks/bench_shell.py --kernels [--sizes 32,64]   # element Hessians only
+      python benchmarks/bench_shell.py --morley    # clamped disk: the film's bending error
 Prints tables (numbers quoted in docs/shell-formulation.md).
 """
 
@@ -115,6 +116,54 @@ def hessian_kernels(sizes, repeat: int = 3):
               f"{out['hand'][1] / out['jacfwd'][1]:8.2f} {diff:12.1e}", flush=True)
 
 
+def _skfem_morley_volume(mesh) -> float | None:
+    """V D / (q a^6) of the clamped unit disk (E 1e6, nu 0.3, h 0.01, q 1) on ``mesh`` from
+    scikit-fem's Morley triangle (an independent implementation) with the same lumped load;
+    None when scikit-fem is not installed (``pip install scikit-fem``)."""
+    try:
+        from skfem import Basis, BilinearForm, ElementTriMorley, MeshTri, asm, condense, solve
+        from skfem.helpers import dd, ddot, trace
+    except ImportError:
+        return None
+    E, nu, h, q = 1e6, 0.3, 0.01, 1.0
+    D = E * h**3 / (12 * (1 - nu**2))
+
+    @BilinearForm
+    def plate(u, v, w):
+        return D * ((1 - nu) * ddot(dd(u), dd(v)) + nu * trace(dd(u)) * trace(dd(v)))
+
+    m = MeshTri(np.ascontiguousarray(mesh.points[:, :2].T),
+                np.ascontiguousarray(mesh.triangles.T))
+    basis = Basis(m, ElementTriMorley())
+    p, t = mesh.points[:, :2], mesh.triangles
+    e1, e2 = p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    f = np.zeros(basis.N)
+    np.add.at(f, basis.nodal_dofs[0][t].ravel(), np.repeat(q * area / 3, 3))
+    x = solve(*condense(asm(plate, basis), f, D=basis.get_dofs()))
+    w = x[basis.nodal_dofs[0]]
+    return float(np.sum(area * w[t].mean(axis=1)) * D / q)
+
+
+def clamped_disk_table(meshes) -> None:
+    """The film's bending on its own: the clamped disk (``clamped_disk_case``) against
+    V = pi q a^6 / (192 D), and against scikit-fem's Morley triangle on the same mesh."""
+    from shellgrip.mesh import disk_mesh
+    from shellgrip.shell.benchmarks import clamped_disk_case
+
+    print("\nclamped circular plate, uniform load: V D/(q a^6), reference pi/192 = "
+          f"{math.pi / 192:.8f}")
+    print(f"{'rim':>4s} {'rings':>5s} {'grading':>7s} {'nodes':>6s} {'V':>12s} {'error':>8s} "
+          f"{'Morley (skfem)':>15s} {'rel. diff':>9s}")
+    for nc, nr, g in meshes:
+        r = clamped_disk_case(nc, nr, grading=g)
+        ref = _skfem_morley_volume(disk_mesh(1.0, nc, nr, grading=g))
+        ref_s = "not installed" if ref is None else f"{ref:.8e}"
+        diff = "" if ref is None else f"{r.result / ref - 1:9.1e}"
+        print(f"{nc:4d} {nr:5d} {g:7.2f} {r.n_nodes:6d} {r.result:12.8f} "
+              f"{100 * r.error:+7.2f}% {ref_s:>15s} {diff:>9s}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -122,12 +171,19 @@ def main() -> None:
     ap.add_argument("--kernels", action="store_true",
                     help="only the element-Hessian kernel table")
     ap.add_argument("--sizes", default="32,64,128", help="base nodes for --kernels")
+    ap.add_argument("--morley", action="store_true",
+                    help="only the clamped-disk table (the film's bending error)")
     args = ap.parse_args()
     from shellgrip.jaxconfig import ensure_x64
 
     ensure_x64()
     if args.kernels:
         hessian_kernels([int(v) for v in args.sizes.split(",")])
+        return
+    if args.morley:
+        clamped_disk_table([(32, 4, 1.0), (32, 8, 1.0), (32, 16, 1.0), (32, 8, 0.5),
+                            (32, 8, 3.0), (32, 16, 3.0), (64, 8, 1.0), (64, 16, 1.0),
+                            (64, 32, 1.0), (128, 32, 1.0), (128, 64, 1.0), (256, 64, 1.0)])
         return
     sizes = [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]
     buckling_convergence(0.02, sizes, "follower")

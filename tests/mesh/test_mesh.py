@@ -71,6 +71,14 @@ def test_patches_and_disk():
     d = disk_mesh(1.0, 32, 6, normal_sign=-1.0)
     assert d.triangle_areas().sum() == pytest.approx(math.pi, rel=1e-2)
     assert np.allclose(d.triangle_normals(), [0, 0, -1])
+    # grading: radial spacing at the centre / at the rim
+    g = disk_mesh(1.0, 32, 6, grading=3.0)
+    r = np.unique(np.round(np.linalg.norm(g.points[:, :2], axis=1), 12))
+    assert len(r) == 7 and r[-1] == pytest.approx(1.0)
+    assert (r[1] - r[0]) / (r[-1] - r[-2]) == pytest.approx(3.0)
+    assert g.triangle_areas().sum() == pytest.approx(math.pi, rel=1e-2)
+    with pytest.raises(ValueError, match="grading"):
+        disk_mesh(1.0, 32, 6, grading=0.0)
 
 
 def test_write_vtu_roundtrip(tmp_path):

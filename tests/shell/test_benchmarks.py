@@ -93,3 +93,30 @@ def test_suite_job_ids_are_unique_and_name_their_arguments():
         ids = [j for j, _, _ in b.suite_jobs(quick)]
         assert len(set(ids)) == len(ids)
     assert "tube_ring_case(load='dead', n_circ=16)" in [j for j, _, _ in b.suite_jobs(True)]
+
+
+#: V D / (q a^6) of the clamped disk on the same ring-zipped meshes from an independent
+#: implementation of Morley's nonconforming plate triangle: scikit-fem 12.0.2,
+#: ``ElementTriMorley`` with the same lumped load (a third of q A on each vertex) and all
+#: boundary DOFs (deflection and edge normal slopes) held (session 10, script in
+#: benchmarks/bench_shell.py --morley)
+MORLEY_SKFEM = {(32, 8): 1.8483399576e-02, (32, 16): 1.9575025183e-02,
+                (64, 16): 1.6900985346e-02}
+
+
+@pytest.mark.parametrize("mesh", sorted(MORLEY_SKFEM))
+def test_flat_linear_element_is_morleys_triangle_on_the_clamped_disk(mesh):
+    # in the flat, linear limit the mid-edge-normal element is Morley's plate triangle:
+    # the same volume as an independent Morley code to 1e-7 (including its soft clamped
+    # edge on coarse rims, and the 16-ring mesh being softer than the 8-ring one at 32
+    # rim nodes)
+    r = b.clamped_disk_case(*mesh)
+    assert r.result == pytest.approx(MORLEY_SKFEM[mesh], rel=1e-7)
+
+
+def test_clamped_disk_converges_at_second_order():
+    """Clamped circular plate, V = pi q a^6 / (192 D) (Timoshenko & Woinowsky-Krieger,
+    section 62): +3.3 % at 64 rim nodes / 16 rings, +0.83 % at 128 / 32."""
+    e1, e2 = b.clamped_disk_case(64, 16).error, b.clamped_disk_case(128, 32).error
+    assert 0 < e2 < 0.01
+    assert 1.6 < math.log2(e1 / e2) < 2.6

@@ -257,14 +257,15 @@ def dome_mesh(
 
 def disk_mesh(
     radius: float, n_circ: int = 64, n_rad: int = 8, z: float = 0.0, normal_sign: float = 1.0,
-    ring_multiple: int = 4, base_angles: np.ndarray | None = None,
+    ring_multiple: int = 4, base_angles: np.ndarray | None = None, grading: float = 1.0,
 ) -> Mesh:
     """Flat disk of the given radius (m) in the plane ``z``, centre node 0, outer ring
     (node set ``"rim"``, ``n_circ`` nodes from the +x axis).  Oriented about
-    ``normal_sign * e_z``."""
+    ``normal_sign * e_z``.  ``grading`` is the ratio of the radial spacing at the centre
+    to that at the rim (> 1 refines towards the rim)."""
     _check_count("n_circ", n_circ, 8)
     _check_count("n_rad", n_rad, 1)
-    r = np.linspace(0.0, radius, n_rad + 1)[1:]
+    r = _graded(0.0, radius, n_rad, grading)[1:]
     counts = _ring_counts(r, n_circ, 6, ring_multiple)
     counts[-1] = n_circ
     pts = [np.array([[0.0, 0.0, z]])]

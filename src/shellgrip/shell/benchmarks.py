@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shellgrip.mesh import cylinder_patch_mesh, plate_mesh, sphere_patch_mesh
+from shellgrip.mesh import cylinder_patch_mesh, disk_mesh, plate_mesh, sphere_patch_mesh
 from shellgrip.shell.loads import point_loads, surface_dead_load
 from shellgrip.shell.material import KirchhoffPlaneStress
 from shellgrip.shell.model import ShellModel, Supports
@@ -145,6 +145,33 @@ def plate_case(n: int = 16, clamped: bool = False, pattern: str = "alternating",
     return BenchmarkResult(f"plate {'clamped' if clamped else 'simply supported'}", ref,
                            float(w), tolerance, f"{n}x{n}", mesh.n_points, len(model.free),
                            time.perf_counter() - t0)
+
+
+def clamped_disk_case(n_circ: int = 64, n_rad: int = 16, tolerance: float = 0.05,
+                      grading: float = 1.0) -> BenchmarkResult:
+    """Clamped circular plate under uniform load: the volume under the deflected plate
+    against Kirchhoff plate theory, V = pi q a^6 / (192 D) (w = q (a^2 - r^2)^2 / (64 D),
+    Timoshenko & Woinowsky-Krieger section 62), reported as V D / (q a^6).
+
+    The gripper's film is this plate in the rigid-shell limit; the ring-zipped disk is
+    the film's mesh (``n_circ`` rim nodes, ``n_rad`` rings).  The volume is that of the
+    vertex deflections (piecewise linear), as the cavity volume is."""
+    t0 = time.perf_counter()
+    E, nu, h, a, q = 1e6, 0.3, 0.01, 1.0, 1.0
+    D = E * h**3 / (12 * (1 - nu**2))
+    mesh = disk_mesh(a, n_circ, n_rad, grading=grading)
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, nu), h,
+                       Supports(clamped=mesh.node_sets["rim"]))
+    d = solve_linear(model, surface_dead_load(model, [0.0, 0.0, -q]))
+    w = -model.displacements(d)[:, 2]
+    p, tri = mesh.points, mesh.triangles
+    area = 0.5 * np.linalg.norm(np.cross(p[tri[:, 1]] - p[tri[:, 0]],
+                                         p[tri[:, 2]] - p[tri[:, 0]]), axis=1)
+    volume = float(np.sum(area * w[tri].mean(axis=1)))
+    return BenchmarkResult("clamped circular plate, volume", math.pi / 192,
+                           volume * D / (q * a**6), tolerance,
+                           f"{n_circ} rim nodes, {n_rad} rings", mesh.n_points,
+                           len(model.free), time.perf_counter() - t0)
 
 
 #: Free hemisphere, pole clamped over a 2 deg hole, nu = 0.4998: P_c / (E hbar^3) of the
