@@ -12,6 +12,7 @@ docs/deflation.md.  Heavy: run by hand, e.g.
     python benchmarks/bench_deflate3d.py axisym --levels 16 24 32
     python benchmarks/bench_deflate3d.py prebuckling --meshes 16,4,4 32,8,8 48,12,12
     python benchmarks/bench_deflate3d.py prebuckling --meshes 16,4,8 --crease tan --rigid
+    python benchmarks/bench_deflate3d.py prebuckling --meshes 32,8,8,3   # shell grading 3
 
 ``--level N`` is the equator node count (GripperMesh.from_level).  Each run writes its
 outputs under benchmarks/out/deflate3d/<case>/ so the curves can be inspected.
@@ -273,8 +274,9 @@ def prebuckling(meshes, crease="joint", rigid=False):
              **{f"P@{-v:g}": float(np.interp(v, v_ax, p_ax)) for v in PRE_DV}}]
     print(f"clamped-plate dP/dVbar (rigid-shell limit) = {plate:.3f} Pa")
     for spec in meshes:
-        nc, nm, nf = (int(v) for v in spec.split(","))
-        m = gripper_model(d, GripperMesh(nc, nm, nf), crease=crease, contact=False)
+        nc, nm, nf, *g = spec.split(",")
+        res = GripperMesh(int(nc), int(nm), int(nf), *(float(v) for v in g))
+        m = gripper_model(d, res, crease=crease, contact=False)
         n = m.n_free
         u, lam = np.zeros(n), 0.0
         t0 = time.perf_counter()
