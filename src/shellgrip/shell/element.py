@@ -107,7 +107,7 @@ def thickness_rule(n_points: int) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * z, 0.5 * w
 
 
-def _forms_vector(q, slot):
+def forms_vector(q, slot):
     """The six independent components (a11, a12, a22, b11, b12, b22) from a 21-vector."""
     a, b, _ = fundamental_forms(q[:18].reshape(6, 3), q[18:], slot)
     return jnp.array([a[0, 0], a[0, 1], a[1, 1], b[0, 0], 0.5 * (b[0, 1] + b[1, 0]), b[1, 1]])
@@ -154,7 +154,7 @@ def make_element_energy(material, n_thickness: int = 3, third_form: bool = False
     density = make_density(material, n_thickness, third_form)
 
     def energy(q, ref):
-        return density(_forms_vector(q, ref["slot"]), ref)
+        return density(forms_vector(q, ref["slot"]), ref)
 
     return energy
 
@@ -192,22 +192,22 @@ def make_batched(material, n_thickness: int = 3, third_form: bool = False):
     density = make_density(unit, n_thickness, third_form)
     w_k = jax.grad(density)
     w_kk = jax.hessian(density)
-    k_q = jax.jacfwd(_forms_vector)
+    k_q = jax.jacfwd(forms_vector)
 
     def contracted(q, lam, slot):
-        return lam @ _forms_vector(q, slot)
+        return lam @ forms_vector(q, slot)
 
     k_qq_lam = jax.hessian(contracted)
 
     def one_energy(q, ref):
-        return density(_forms_vector(q, ref["slot"]), ref)
+        return density(forms_vector(q, ref["slot"]), ref)
 
     def one_grad(q, ref):
-        k = _forms_vector(q, ref["slot"])
+        k = forms_vector(q, ref["slot"])
         return w_k(k, ref) @ k_q(q, ref["slot"])
 
     def one_hess(q, ref):
-        k = _forms_vector(q, ref["slot"])
+        k = forms_vector(q, ref["slot"])
         J = k_q(q, ref["slot"])
         lam = w_k(k, ref)
         return J.T @ w_kk(k, ref) @ J + k_qq_lam(q, lam, ref["slot"])

@@ -40,16 +40,6 @@ from shellgrip.mesh.core import Mesh
 from shellgrip.shell.model import ShellModel, Supports
 
 
-def _forms6(q, slot):
-    """(a11, a12, a22, b11, b12, b22) of one element from its 21-vector ``q``."""
-    import jax.numpy as jnp
-
-    from shellgrip.shell.element import fundamental_forms
-
-    a, b, _ = fundamental_forms(q[:18].reshape(6, 3), q[18:], slot)
-    return jnp.array([a[0, 0], a[0, 1], a[1, 1], b[0, 0], 0.5 * (b[0, 1] + b[1, 0]), b[1, 1]])
-
-
 def make_gripper_density(material, n_thickness: int = 3):
     """Element density ``density(k, ref) -> J`` of the six form components ``k``, exact or
     Koiter-shifted per element by the flag ``ref["shift"]`` (0 or 1).
@@ -102,8 +92,10 @@ def batched_kernels(density, scale: float = 1.0):
     """
     import jax
 
+    from shellgrip.shell.element import forms_vector
+
     def flat(q, ref):
-        return scale * density(_forms6(q, ref["slot"]), ref)
+        return scale * density(forms_vector(q, ref["slot"]), ref)
 
     grad = jax.grad(flat)
     return (jax.jit(jax.vmap(flat)), jax.jit(jax.vmap(grad)),
