@@ -116,7 +116,7 @@ def test_flat_linear_element_is_morleys_triangle_on_the_clamped_disk(mesh):
 
 def test_clamped_disk_converges_at_second_order():
     """Clamped circular plate, V = pi q a^6 / (192 D) (Timoshenko & Woinowsky-Krieger,
-    section 62): +3.3 % at 64 rim nodes / 16 rings, +0.83 % at 128 / 32."""
+    section 62): +3.3 % at 64 rim nodes / 16 rings, +0.83 % at 128 / 32 (rate 1.99)."""
     e1, e2 = b.clamped_disk_case(64, 16).error, b.clamped_disk_case(128, 32).error
     assert 0 < e2 < 0.01
-    assert 1.6 < math.log2(e1 / e2) < 2.6
+    assert math.log2(e1 / e2) == pytest.approx(2.0, abs=0.1)
