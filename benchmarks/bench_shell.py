@@ -116,8 +116,8 @@ def hessian_kernels(sizes, repeat: int = 3):
               f"{out['hand'][1] / out['jacfwd'][1]:8.2f} {diff:12.1e}", flush=True)
 
 
-def _skfem_morley_volume(mesh) -> float | None:
-    """V D / (q a^6) of the clamped unit disk (E 1e6, nu 0.3, h 0.01, q 1) on ``mesh`` from
+def _skfem_morley_volume(mesh, nu: float = 0.3) -> float | None:
+    """V D / (q a^6) of the clamped unit disk (E 1e6, h 0.01, q 1) on ``mesh`` from
     scikit-fem's Morley triangle (an independent implementation) with the same lumped load;
     None when scikit-fem is not installed (``pip install scikit-fem``)."""
     try:
@@ -125,7 +125,7 @@ def _skfem_morley_volume(mesh) -> float | None:
         from skfem.helpers import dd, ddot, trace
     except ImportError:
         return None
-    E, nu, h, q = 1e6, 0.3, 0.01, 1.0
+    E, h, q = 1e6, 0.01, 1.0
     D = E * h**3 / (12 * (1 - nu**2))
 
     @BilinearForm
@@ -135,9 +135,7 @@ def _skfem_morley_volume(mesh) -> float | None:
     m = MeshTri(np.ascontiguousarray(mesh.points[:, :2].T),
                 np.ascontiguousarray(mesh.triangles.T))
     basis = Basis(m, ElementTriMorley())
-    p, t = mesh.points[:, :2], mesh.triangles
-    e1, e2 = p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]
-    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    t, area = mesh.triangles, mesh.triangle_areas()
     f = np.zeros(basis.N)
     np.add.at(f, basis.nodal_dofs[0][t].ravel(), np.repeat(q * area / 3, 3))
     x = solve(*condense(asm(plate, basis), f, D=basis.get_dofs()))
@@ -153,14 +151,14 @@ def clamped_disk_table(meshes) -> None:
 
     print("\nclamped circular plate, uniform load: V D/(q a^6), reference pi/192 = "
           f"{math.pi / 192:.8f}")
-    print(f"{'rim':>4s} {'rings':>5s} {'grading':>7s} {'nodes':>6s} {'V':>12s} {'error':>8s} "
-          f"{'Morley (skfem)':>15s} {'rel. diff':>9s}")
-    for nc, nr, g in meshes:
-        r = clamped_disk_case(nc, nr, grading=g)
-        ref = _skfem_morley_volume(disk_mesh(1.0, nc, nr, grading=g))
+    print(f"{'rim':>4s} {'rings':>5s} {'grading':>7s} {'nu':>6s} {'nodes':>6s} {'V':>12s} "
+          f"{'error':>8s} {'Morley (skfem)':>15s} {'rel. diff':>9s}")
+    for nc, nr, g, nu in meshes:
+        r = clamped_disk_case(nc, nr, grading=g, nu=nu)
+        ref = _skfem_morley_volume(disk_mesh(1.0, nc, nr, grading=g), nu)
         ref_s = "not installed" if ref is None else f"{ref:.8e}"
         diff = "" if ref is None else f"{r.result / ref - 1:9.1e}"
-        print(f"{nc:4d} {nr:5d} {g:7.2f} {r.n_nodes:6d} {r.result:12.8f} "
+        print(f"{nc:4d} {nr:5d} {g:7.2f} {nu:6.4f} {r.n_nodes:6d} {r.result:12.8f} "
               f"{100 * r.error:+7.2f}% {ref_s:>15s} {diff:>9s}", flush=True)
 
 
@@ -181,9 +179,12 @@ def main() -> None:
         hessian_kernels([int(v) for v in args.sizes.split(",")])
         return
     if args.morley:
-        clamped_disk_table([(32, 4, 1.0), (32, 8, 1.0), (32, 16, 1.0), (32, 8, 0.5),
-                            (32, 8, 3.0), (32, 16, 3.0), (64, 8, 1.0), (64, 16, 1.0),
-                            (64, 32, 1.0), (128, 32, 1.0), (128, 64, 1.0), (256, 64, 1.0)])
+        meshes = [(32, 4, 1.0), (32, 8, 1.0), (32, 16, 1.0), (32, 8, 0.5), (32, 8, 3.0),
+                  (32, 16, 3.0), (64, 8, 1.0), (64, 16, 1.0), (64, 32, 1.0), (128, 32, 1.0),
+                  (128, 64, 1.0), (256, 64, 1.0)]
+        # nu = 0.3 as in the plate benchmarks; 0.4999 is the film (docs/deflation.md)
+        clamped_disk_table([(*m, 0.3) for m in meshes]
+                           + [(n, n // 4, 1.0, 0.4999) for n in (16, 32, 48, 64)])
         return
     sizes = [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]
     buckling_convergence(0.02, sizes, "follower")

@@ -6,7 +6,7 @@ The screen's class is a pure function of the axisymmetric path it stored (the cu
 the first bifurcation, the bifurcation (dVbar, P, n), the first limit point and the
 stroke) and the design (its film clamp ratio), so
 :func:`shellgrip.sweep.screen.screen_regime` can be re-applied to the stored rows without
-rerunning the solver.  The script checks that first: where the rule changes of screen-6
+rerunning the solver.  The script checks that first: where the rule changes since screen-5
 cannot matter (no bifurcation within the stroke, or a drop before it) the re-applied
 class and certainty must equal the stored ones.  It then writes a copy of the store whose
 screen rows carry the re-applied classes (beside the store, so its curve files resolve;
@@ -16,9 +16,9 @@ the random check subset, and the designs whose 3D mesh represents the screen's m
 plus which designs the current rules call uncertain and the 3D compute they would need.
 ``shellgrip sweep map COPY`` draws the map of the current rules.
 
-The current rules (screen-6) were fitted to the 3D results of sessions 6-8, so their
-agreement on those stores is an in-sample figure, not an independent test; the session-9
-random check (seed 2) was drawn and started before they were fixed.
+The current rules (screen-7) were fitted to the 3D results of sessions 6-9, so their
+agreement on those stores is an in-sample figure, not an independent test; the session-10
+random check (seed 3, ``benchmarks/random_check.py``) was drawn after they were fixed.
 """
 
 from __future__ import annotations

@@ -148,26 +148,24 @@ def plate_case(n: int = 16, clamped: bool = False, pattern: str = "alternating",
 
 
 def clamped_disk_case(n_circ: int = 64, n_rad: int = 16, tolerance: float = 0.05,
-                      grading: float = 1.0) -> BenchmarkResult:
+                      grading: float = 1.0, nu: float = 0.3) -> BenchmarkResult:
     """Clamped circular plate under uniform load: the volume under the deflected plate
     against Kirchhoff plate theory, V = pi q a^6 / (192 D) (w = q (a^2 - r^2)^2 / (64 D),
     Timoshenko & Woinowsky-Krieger section 62), reported as V D / (q a^6).
 
     The gripper's film is this plate in the rigid-shell limit; the ring-zipped disk is
     the film's mesh (``n_circ`` rim nodes, ``n_rad`` rings).  The volume is that of the
-    vertex deflections (piecewise linear), as the cavity volume is."""
+    vertex deflections (piecewise linear), as the cavity volume is.  ``nu`` near 0.5 is
+    the film's (incompressible) plate."""
     t0 = time.perf_counter()
-    E, nu, h, a, q = 1e6, 0.3, 0.01, 1.0, 1.0
+    E, h, a, q = 1e6, 0.01, 1.0, 1.0
     D = E * h**3 / (12 * (1 - nu**2))
     mesh = disk_mesh(a, n_circ, n_rad, grading=grading)
     model = ShellModel(mesh, KirchhoffPlaneStress(E, nu), h,
                        Supports(clamped=mesh.node_sets["rim"]))
     d = solve_linear(model, surface_dead_load(model, [0.0, 0.0, -q]))
     w = -model.displacements(d)[:, 2]
-    p, tri = mesh.points, mesh.triangles
-    area = 0.5 * np.linalg.norm(np.cross(p[tri[:, 1]] - p[tri[:, 0]],
-                                         p[tri[:, 2]] - p[tri[:, 0]]), axis=1)
-    volume = float(np.sum(area * w[tri].mean(axis=1)))
+    volume = float(np.sum(mesh.triangle_areas() * w[mesh.triangles].mean(axis=1)))
     return BenchmarkResult("clamped circular plate, volume", math.pi / 192,
                            volume * D / (q * a**6), tolerance,
                            f"{n_circ} rim nodes, {n_rad} rings", mesh.n_points,
