@@ -4,6 +4,7 @@ against DOFs, peak memory (the CalculiX comparison is benchmarks/bench_calculix.
 Run:  python benchmarks/bench_shell.py [--quick] [--max-dofs 100000]
       python benchmarks/bench_shell.py --kernels [--sizes 32,64]   # element Hessians only
       python benchmarks/bench_shell.py --morley    # clamped disk: the film's bending error
+      python benchmarks/bench_shell.py --film-disk [--sizes 16,32,64,128]  # film, large w
 Prints tables (numbers quoted in docs/shell-formulation.md).
 """
 
@@ -162,6 +163,25 @@ def clamped_disk_table(meshes) -> None:
               f"{100 * r.error:+7.2f}% {ref_s:>15s} {diff:>9s}", flush=True)
 
 
+def film_disk_table(sizes) -> None:
+    """The film alone at large deflection (``film_disk_case``): 3D against the
+    axisymmetric solver, by rim node count (docs/deflation.md, pre-buckling)."""
+    from shellgrip.shell.benchmarks import film_disk_case
+
+    print("\nclamped Ecoflex disk, a 25 mm, t 1.2 mm, dead pressure of a linear 10 t "
+          "deflection: 3D / axisym - 1")
+    print(f"{'rim':>4s} {'rings':>5s} {'DOFs':>6s} {'V (lin.)':>9s} {'P (lin.)':>9s} "
+          f"{'V':>8s} {'P at V':>8s} {'time (s)':>8s}")
+    for n in sizes:
+        r = film_disk_case(n)
+        print(f"{n:4d} {r['n_rad']:5d} {r['free_dofs']:6d} "
+              f"{100 * r['linear_volume_error']:+8.2f}% {100 * r['linear_pressure_error']:+8.2f}% "
+              f"{100 * r['volume_error']:+7.2f}% {100 * r['pressure_error']:+7.2f}% "
+              f"{r['seconds']:8.1f}", flush=True)
+    print(f"axisymmetric path: linear limit vs the clamped plate {r['axisym_linear_error']:+.1e},"
+          f" V / V_linear-plate at the full pressure {r['axisym_over_linear_plate']:.3f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -171,10 +191,16 @@ def main() -> None:
     ap.add_argument("--sizes", default="32,64,128", help="base nodes for --kernels")
     ap.add_argument("--morley", action="store_true",
                     help="only the clamped-disk table (the film's bending error)")
+    ap.add_argument("--film-disk", action="store_true",
+                    help="only the film-disk table (3D vs axisym at large deflection)")
     args = ap.parse_args()
     from shellgrip.jaxconfig import ensure_x64
 
     ensure_x64()
+    if args.film_disk:
+        sizes = "16,32,64,128" if args.sizes == "32,64,128" else args.sizes
+        film_disk_table([int(v) for v in sizes.split(",")])
+        return
     if args.kernels:
         hessian_kernels([int(v) for v in args.sizes.split(",")])
         return

@@ -120,3 +120,24 @@ def test_clamped_disk_converges_at_second_order():
     e1, e2 = b.clamped_disk_case(64, 16).error, b.clamped_disk_case(128, 32).error
     assert 0 < e2 < 0.01
     assert math.log2(e1 / e2) == pytest.approx(2.0, abs=0.1)
+
+
+def test_film_disk_against_the_axisymmetric_solver():
+    """The gripper's film alone (clamped Ecoflex disk, dead pressure deflecting its centre
+    2.3 film thicknesses), 3D against the axisymmetric solver on the same problem.
+
+    Independent answers: the axisymmetric path's linear limit is Kirchhoff's clamped plate
+    (Timoshenko & Woinowsky-Krieger section 62); the 3D linear limit is the nu -> 1/2
+    Morley disk of clamped_disk_case (the film's linear error, +20 % volume at 32 rim
+    nodes).  At large deflection the 3D film is soft and converges towards the
+    axisymmetric answer (session 11: volume +17.9 / +12.6 / +4.8 / +1.5 % at 16 / 32 / 64
+    / 128 rim nodes; bench_shell.py --film-disk)."""
+    r16, r32 = b.film_disk_case(16), b.film_disk_case(32)
+    assert abs(r32["axisym_linear_error"]) < 1e-4
+    morley = b.clamped_disk_case(32, 8, nu=0.4999).error
+    assert r32["linear_volume_error"] == pytest.approx(morley, rel=2e-3)
+    # membrane stiffening: the volume is well below the linear plate's
+    assert r32["axisym_over_linear_plate"] < 0.35
+    assert 0 < r32["volume_error"] < r16["volume_error"]
+    # a volume error becomes a larger pressure error on the stiffening P(V) curve
+    assert r32["pressure_error"] < -r32["volume_error"]

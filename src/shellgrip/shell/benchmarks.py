@@ -172,6 +172,94 @@ def clamped_disk_case(n_circ: int = 64, n_rad: int = 16, tolerance: float = 0.05
                            len(model.free), time.perf_counter() - t0)
 
 
+def _axisym_disk_path(a: float, t: float, material, pressures, n_elements: int = 48):
+    """Volume under a clamped flat disk (radius a, thickness t) at each dead pressure of
+    ``pressures`` (ascending), by the axisymmetric solver (full Newton per load)."""
+    from shellgrip.axisym.mesh import Branch, MeridianMesh, graded_nodes
+    from shellgrip.axisym.model import AxisymModel
+
+    disk = Branch("disk", "plate", a, graded_nodes(0.0, a, n_elements, "start", 0.75), t,
+                  material, start="clamped", end="axis")
+    model = AxisymModel(MeridianMesh((disk,)))
+    q = np.zeros(model.n_dof)
+    force = model.pressure_force(q, np.zeros(model.n_dof))  # dead: reference area vectors
+    volumes = []
+    for p in pressures:
+        met = 0
+        for _ in range(60):
+            _, g, K = model.energy_derivatives(q)
+            r = g + p * force
+            # the gradient's round-off floor is ~1e-7 of the load here: once below 1e-6,
+            # one more (quadratically converging) step reaches it
+            met += np.linalg.norm(r) <= 1e-6 * p * np.linalg.norm(force)
+            if met == 2:
+                break
+            q += np.linalg.solve(K, -r)
+        else:
+            raise RuntimeError(f"axisymmetric disk: no convergence at p = {p:.4g} Pa")
+        volumes.append(abs(model.volume_derivatives(q)[0]))
+    return np.array(volumes)
+
+
+def film_disk_case(n_circ: int = 32, linear_deflection: float = 10.0,
+                   n_rad: int | None = None, a: float = 0.025, t: float = 0.0012,
+                   material=None) -> dict:
+    """The gripper's film alone, at large deflection: a clamped flat disk of the film
+    material under a dead pressure, 3D (``n_circ`` rim nodes, ``n_rad`` rings, default
+    n_circ / 4 as in the gripper) against the axisymmetric solver on the same problem.
+
+    The pressure is the one that would deflect the centre by ``linear_deflection`` film
+    thicknesses in linear plate theory (w0 = p a^4 / (64 D), D = G t^3 / 3 for the
+    incompressible film); the default 10 gives a centre deflection of 2.33 t (axisymmetric
+    solver), a little less than the film's in the rigid-shell gripper at dVbar = -0.10
+    (about 2.8 t, a paraboloid holding 0.1 V0).  Reported: the volume under the disk at that
+    pressure (``volume_error``, 3D / axisym - 1), the pressure at the 3D volume
+    (``pressure_error``, P / P_axisym(V_3D) - 1, interpolated on the axisymmetric path:
+    the comparison of docs/deflation.md's pre-buckling table), the same two in the
+    linear limit (1e-3 of the pressure) and the membrane stiffening, the axisymmetric
+    volume over the linear plate's (``axisym_over_linear_plate``).  The axisymmetric path
+    is checked against the linear plate, V = pi p a^6 / (192 D) (Timoshenko &
+    Woinowsky-Krieger section 62), in ``axisym_linear_error``.
+    """
+    from shellgrip.materials import ECOFLEX_00_30
+    from shellgrip.shell.cavity import enclosed_volume
+    from shellgrip.shell.loads import dead_pressure_load
+    from shellgrip.shell.static import solve_load_steps
+
+    t0 = time.perf_counter()
+    material = ECOFLEX_00_30 if material is None else material
+    D = material.G * t**3 / 3.0
+    p_end = linear_deflection * 64.0 * D * t / a**4
+    factors = np.array([1e-3, 0.01, 0.03, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0])
+    ref_factors = np.geomspace(1e-3, 4.0, 50)  # past the stiffer P(V) of 3D
+    v_ref = _axisym_disk_path(a, t, material, p_end * ref_factors)
+    v_plate = math.pi * a**6 / (192.0 * D)  # volume per unit pressure, linear plate
+
+    mesh = disk_mesh(a, n_circ, n_rad or max(2, n_circ // 4))
+    model = ShellModel(mesh, material, t, Supports(clamped=mesh.node_sets["rim"]))
+    steps = solve_load_steps(model, dead_pressure_load(model, p_end), list(factors))
+    v3 = np.array([abs(enclosed_volume(mesh.points + model.displacements(d), mesh.triangles))
+                   for _, d, _ in steps])
+    if not (v_ref[0] <= v3.min() and v3.max() <= v_ref[-1]):
+        raise RuntimeError("film_disk_case: the 3D volumes leave the axisymmetric path's "
+                           "range (a mesh far too coarse?)")
+    log_v, log_p = np.log(v_ref), np.log(p_end * ref_factors)  # log-log interpolation
+    v_ax = np.exp(np.interp(np.log(p_end * factors), log_p, log_v))
+    p_at_v3 = np.exp(np.interp(np.log(v3), log_v, log_p))
+    return {
+        "n_circ": n_circ, "n_rad": n_rad or max(2, n_circ // 4), "free_dofs": len(model.free),
+        "P_Pa": p_end, "linear_deflection": linear_deflection,
+        "axisym_over_linear_plate": float(v_ax[-1] / (v_plate * p_end)),
+        "V_3d": float(v3[-1]), "V_axisym": float(v_ax[-1]),
+        "volume_error": float(v3[-1] / v_ax[-1] - 1.0),
+        "pressure_error": float(p_end / p_at_v3[-1] - 1.0),
+        "linear_volume_error": float(v3[0] / v_ax[0] - 1.0),
+        "linear_pressure_error": float(p_end * factors[0] / p_at_v3[0] - 1.0),
+        "axisym_linear_error": float(v_ref[0] / (v_plate * p_end * ref_factors[0]) - 1.0),
+        "seconds": time.perf_counter() - t0,
+    }
+
+
 #: Free hemisphere, pole clamped over a 2 deg hole, nu = 0.4998: P_c / (E hbar^3) of the
 #: n = 2 mode from an independent Sanders-Koiter shell-of-revolution code
 #: (VERIFICATION.md #3b), keyed by (hbar, load)
