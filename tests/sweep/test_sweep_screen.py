@@ -329,20 +329,21 @@ def test_resolving_mesh_gives_four_nodes_per_screened_wave():
 
 def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_path,
                                                                        monkeypatch):
-    # three screened designs, first bifurcation n = 6 (uncertain), n = 8 and n = 2 (drawn
-    # at random): the 3D stage asks for 24, 32 and 16 equator nodes (--shell-mesh 16) and
-    # runs the uncertain one first, then the random ones coarsest mesh first; with
-    # resolve_mode off all get 16
+    # four screened designs, first bifurcation n = 6 and n = 9 (uncertain), n = 8 and
+    # n = 2 (drawn at random): the 3D stage asks for 24, 36, 32 and 16 equator nodes
+    # (--shell-mesh 16) and runs the uncertain ones first, finest mesh first (longest
+    # first: the map's wall time), then the random ones coarsest mesh first (most designs
+    # done when stopped part way); with resolve_mode off all get 16
     import shellgrip.sweep.executors as ex
     from shellgrip.cli.sweep import run_screen_stage
     from shellgrip.sweep import SweepStore
     from shellgrip.sweep.definition import Case, SweepDefinition, SweepSettings, design_spec
 
     cases = [Case(design_spec(h, 0.05), SweepSettings(solver="axisym"))
-             for h in (0.02, 0.03, 0.06)]
+             for h in (0.02, 0.03, 0.06, 0.04)]
     with SweepStore(tmp_path / "s.sqlite") as st:
         st.add_cases(cases)
-        for c, n, unc in zip(cases, (8, 6, 2), (0, 1, 0), strict=True):
+        for c, n, unc in zip(cases, (8, 6, 2, 9), (0, 1, 0, 1), strict=True):
             st.record_result(c.key, {"key": c.key, "status": "done", "metrics": {
                 "regime": 2, "certainty": 0.1 if unc else 0.9, "uncertain": unc},
                 "details": {"first_bifurcation": {"n": n, "dVbar": -0.3}}}, attempts=1)
@@ -358,11 +359,13 @@ def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_pat
 
     monkeypatch.setattr(ex, "run_sweep", fake_run_sweep)
     defn = SweepDefinition(tuple(cases), "list")
-    info = run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=3)
-    assert sent[-1] == [(0.03, 24), (0.06, 16), (0.02, 32)]
-    assert info["meshes"] == {"16": 1, "24": 1, "32": 1} and info["sent_to_3d"] == 3
-    run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=3,
+    info = run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4)
+    assert sent[-1] == [(0.04, 36), (0.03, 24), (0.06, 16), (0.02, 32)]
+    assert info["meshes"] == {"16": 1, "24": 1, "32": 1, "36": 1}
+    assert info["sent_to_3d"] == 4
+    run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4,
                      resolve_mode=False)
-    assert sent[-1] == [(0.03, 16), (0.02, 16), (0.06, 16)]
+    assert sorted(sent[-1][:2]) == [(0.03, 16), (0.04, 16)]
+    assert sorted(sent[-1][2:]) == [(0.02, 16), (0.06, 16)]
     with pytest.raises(ValueError, match="max_shell_mesh"):
         run_screen_stage(defn, tmp_path / "s.sqlite", max_shell_mesh=30)

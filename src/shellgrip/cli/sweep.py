@@ -224,8 +224,9 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     ``max_shell_mesh`` (:func:`shellgrip.sweep.screen.resolving_mesh`); a 3D run that
     cannot form the screen's mode is no check of the screen.
 
-    The 3D runs go uncertain designs first, then the random ones, each group in order of
-    mesh size (coarsest first), so a check that is stopped part way (SIGTERM, Ctrl-C) has
+    The 3D runs go uncertain designs first, finest mesh first (the longest runs start
+    first, so the pool's workers finish together: the map's wall time), then the random
+    ones coarsest mesh first, so a check that is stopped part way (SIGTERM, Ctrl-C) has
     finished as many designs as it could."""
     from shellgrip.sweep.screen import DEFAULT_SHELL_MESH, MAX_RESOLVING_MESH, resolving_mesh
 
@@ -258,12 +259,19 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     rows = {r["key"]: r for r in screened}
     meshes = [resolving_mesh(rows[c.key], shell_mesh, max_shell_mesh) if resolve_mode
               else shell_mesh for c in chosen]
-    # run order: the uncertain designs (they decide the map) before the random check, each
-    # group on its coarsest meshes first, so a check stopped part way has the most designs
+    # run order: the uncertain designs (they decide the map) before the random check.  The
+    # uncertain ones longest first (finest mesh first: the classic longest-processing-time
+    # order, so the last run to finish is a short one; session 11's map at margin 0.05
+    # took 1522 s in coarsest-first order, its measured run times give 1277 s in this
+    # one), the random ones coarsest first, so a check stopped part way has most designs
     uncertain_keys = {c.key for c in unc}
     default = DEFAULT_SHELL_MESH if shell_mesh is None else shell_mesh
-    order = sorted(range(len(chosen)), key=lambda i: (
-        chosen[i].key not in uncertain_keys, default if meshes[i] is None else meshes[i]))
+
+    def run_order(i):
+        size = default if meshes[i] is None else meshes[i]
+        return (0, -size) if chosen[i].key in uncertain_keys else (1, size)
+
+    order = sorted(range(len(chosen)), key=run_order)
     chosen, meshes = [chosen[i] for i in order], [meshes[i] for i in order]
     cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=m, options={}))
                   for c, m in zip(chosen, meshes, strict=True))
