@@ -156,3 +156,31 @@ def test_gripper_contact_is_idle_at_rest_and_catches_a_film_pushed_through_the_s
         slaves = c.pairs(x)[0]
         caught = np.intersect1d(slaves, film)
         assert len(caught) > 0.5 * len(film)
+
+
+def test_soft_minimum_takes_every_equally_near_triangle():
+    # a slave just inside the clearance below the centre of a flat fan of 8 triangles:
+    # all 8 are at the same distance (the shared vertex), so the soft minimum is
+    # d - eps log 8 and the overlap c - d + eps log 8.  (Keeping only the 6 nearest, as
+    # before session 11, gave eps log 6 and a force that kinked where the choice of 6
+    # changed between Newton iterates.)
+    from shellgrip.shell.contact import WINDOW
+
+    n, c, delta = 8, 1e-3, 1e-4
+    ang = 2 * np.pi * np.arange(n) / n
+    points = np.vstack([[0.0, 0.0, 0.0], np.c_[0.01 * np.cos(ang), 0.01 * np.sin(ang),
+                                                np.zeros(n)], [0.0, 0.0, -(c - delta)]])
+    tri = np.array([[0, 1 + k, 1 + (k + 1) % n] for k in range(n)])  # normals +z
+    contact = PenaltyContact((ContactGroup(np.array([n + 1]), np.arange(n), c, "fan"),),
+                             1e6, np.full(n + 2, 1e-6), points.copy(), tri, exclusion=0.0)
+    slave, _, mask, overlap, _, _ = contact.pairs(points)
+    eps = contact.smoothing * c
+    assert list(slave) == [n + 1] and mask.sum() == n
+    assert overlap[0] == pytest.approx(delta + eps * np.log(n), rel=1e-9)
+    # triangles beyond the window are left out: off-centre by 3 mm, the far side's
+    # triangles are 2.2 mm further away than the one below the slave (WINDOW eps = 0.4 mm)
+    assert WINDOW * eps < 2.2e-3
+    points[-1, 0] = 3e-3
+    _, _, mask, overlap, _, _ = contact.pairs(points)
+    assert 0 < mask.sum() < n
+    assert overlap[0] == pytest.approx(delta + eps * np.log(mask.sum()), rel=1e-6)

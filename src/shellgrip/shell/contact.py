@@ -125,13 +125,23 @@ def film_shell_gap(points: np.ndarray, triangles: np.ndarray, part: np.ndarray, 
     return np.where(offset <= 0, d - half, -(d + half))
 
 
-#: candidate master triangles per slave in the soft minimum
-NEAREST = 6
+#: candidate master triangles per slave in the soft minimum (all those within
+#: :data:`WINDOW` smoothing lengths of the nearest, up to this many)
+NEAREST = 12
+#: the soft minimum's window, in smoothing lengths beyond the nearest distance: a triangle
+#: leaving it takes a term exp(-WINDOW) ~ 2e-9 of the sum with it, so the contact force is
+#: continuous to that order when candidates come and go (among the ``candidates`` nearest
+#: triangles by centroid that the k-d tree preselects: a triangle missed there is still
+#: a jump, not seen so far).  (Before session 11 the 6 nearest
+#: were kept, whatever their distance: around a master vertex, where 6 or more triangles
+#: are equally near, the truncation swapped triangles between Newton iterates and the
+#: force jumped; a thin design stopped at dt_min on a residual floor from it.)
+WINDOW = 20.0
 
 
 def _pair_energy_kernels():
     """Jitted, slave-vmapped (energy, gradient (3 + 9 K,), Hessian) of one slave's contact
-    with its K = :data:`NEAREST` nearest master triangles.
+    with up to K = :data:`NEAREST` nearest master triangles.
 
     Input per slave: ``xs`` (3 + 9 K,) = slave p then the K triangles' vertices, ``mask``
     (K,) 1 for real candidates, weight ``w`` (N/m), clearance ``c`` (m), side ``sigma``
@@ -234,8 +244,9 @@ class PenaltyContact:
     at every evaluation (the tangent is exact for a fixed active set).  Master triangles
     whose reference centroid lies within ``exclusion`` of a slave's reference position are
     never paired with it (neighbours, and the joint where film and shell meet).  The
-    distance is a soft minimum over the nearest :data:`NEAREST` triangles with smoothing
-    length ``smoothing * c`` (see :func:`_pair_energy_kernels`).
+    distance is a soft minimum with smoothing length ``smoothing * c`` over the triangles
+    within :data:`WINDOW` smoothing lengths of the nearest (up to :data:`NEAREST`; see
+    :func:`_pair_energy_kernels`).
     """
 
     groups: tuple
@@ -302,6 +313,13 @@ class PenaltyContact:
             slave, mt, d, sigma = slave[order], mt[order], d[order], sigma[order]
             starts = np.flatnonzero(np.r_[True, slave[1:] != slave[:-1]])
             counts = np.diff(np.r_[starts, slave.size])
+            # the soft minimum's window: triangles within WINDOW smoothing lengths of each
+            # slave's nearest (the sort keeps it first in its group)
+            eps = self.smoothing * g.clearance
+            inside = d <= np.repeat(d[starts], counts) + WINDOW * eps
+            slave, mt, d, sigma = slave[inside], mt[inside], d[inside], sigma[inside]
+            starts = np.flatnonzero(np.r_[True, slave[1:] != slave[:-1]])
+            counts = np.diff(np.r_[starts, slave.size])
             rank = np.arange(slave.size) - np.repeat(starts, counts)
             cand_t = np.repeat(mt[starts][:, None], K, axis=1)
             mask = np.zeros((starts.size, K))
@@ -312,7 +330,6 @@ class PenaltyContact:
             mask[row[use], rank[use]] = 1.0
             dk[row[use], rank[use]] = d[use]
             # activation on the same soft-minimum overlap the energy uses (continuity)
-            eps = self.smoothing * g.clearance
             dmin = dk[:, 0]
             dsoft = dmin - eps * np.log(np.sum(np.exp(-(dk - dmin[:, None]) / eps), axis=1))
             gap0 = g.clearance + sigma[starts] * dsoft
