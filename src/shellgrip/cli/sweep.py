@@ -261,9 +261,9 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
               else shell_mesh for c in chosen]
     # run order: the uncertain designs (they decide the map) before the random check.  The
     # uncertain ones longest first (finest mesh first: the classic longest-processing-time
-    # order, so the last run to finish is a short one; session 11's map at margin 0.05
-    # took 1522 s in coarsest-first order, its measured run times give 1277 s in this
-    # one), the random ones coarsest first, so a check stopped part way has most designs
+    # order, so the last run to finish is a short one: the 3D stage of session 11's map at
+    # margin 0.05 took 1522 s coarsest first, 1148 s in this order), the random ones
+    # coarsest first, so a check stopped part way has the most designs
     uncertain_keys = {c.key for c in unc}
     default = DEFAULT_SHELL_MESH if shell_mesh is None else shell_mesh
 

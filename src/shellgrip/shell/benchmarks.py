@@ -235,7 +235,8 @@ def film_disk_case(n_circ: int = 32, linear_deflection: float = 10.0,
     v_ref = _axisym_disk_path(a, t, material, p_end * ref_factors)
     v_plate = math.pi * a**6 / (192.0 * D)  # volume per unit pressure, linear plate
 
-    mesh = disk_mesh(a, n_circ, n_rad or max(2, n_circ // 4))
+    n_rad = n_rad or max(2, n_circ // 4)
+    mesh = disk_mesh(a, n_circ, n_rad)
     model = ShellModel(mesh, material, t, Supports(clamped=mesh.node_sets["rim"]))
     steps = solve_load_steps(model, dead_pressure_load(model, p_end), list(factors))
     v3 = np.array([abs(enclosed_volume(mesh.points + model.displacements(d), mesh.triangles))
@@ -247,7 +248,7 @@ def film_disk_case(n_circ: int = 32, linear_deflection: float = 10.0,
     v_ax = np.exp(np.interp(np.log(p_end * factors), log_p, log_v))
     p_at_v3 = np.exp(np.interp(np.log(v3), log_v, log_p))
     return {
-        "n_circ": n_circ, "n_rad": n_rad or max(2, n_circ // 4), "free_dofs": len(model.free),
+        "n_circ": n_circ, "n_rad": n_rad, "free_dofs": len(model.free),
         "P_Pa": p_end, "linear_deflection": linear_deflection,
         "axisym_over_linear_plate": float(v_ax[-1] / (v_plate * p_end)),
         "V_3d": float(v3[-1]), "V_axisym": float(v_ax[-1]),

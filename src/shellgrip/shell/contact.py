@@ -130,12 +130,12 @@ def film_shell_gap(points: np.ndarray, triangles: np.ndarray, part: np.ndarray, 
 NEAREST = 12
 #: the soft minimum's window, in smoothing lengths beyond the nearest distance: a triangle
 #: leaving it takes a term exp(-WINDOW) ~ 2e-9 of the sum with it, so the contact force is
-#: continuous to that order when candidates come and go (among the ``candidates`` nearest
-#: triangles by centroid that the k-d tree preselects: a triangle missed there is still
-#: a jump, not seen so far).  (Before session 11 the 6 nearest
-#: were kept, whatever their distance: around a master vertex, where 6 or more triangles
-#: are equally near, the truncation swapped triangles between Newton iterates and the
-#: force jumped; a thin design stopped at dt_min on a residual floor from it.)
+#: smooth to that order when candidates come and go (among the ``candidates`` nearest
+#: triangles by centroid that the k-d tree preselects: a triangle missed there is still a
+#: jump, not seen so far).  Before session 11 the 6 nearest were kept whatever their
+#: distance: around a master vertex, where 6 or more triangles are equally near, the
+#: choice changed between Newton iterates and the force kinked; a thin design stopped at
+#: dt_min on the residual floor this left.
 WINDOW = 20.0
 
 
