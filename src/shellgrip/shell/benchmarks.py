@@ -7,6 +7,7 @@ VERIFICATION.md (sources quoted there and next to each constant below).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -172,9 +173,13 @@ def clamped_disk_case(n_circ: int = 64, n_rad: int = 16, tolerance: float = 0.05
                            len(model.free), time.perf_counter() - t0)
 
 
-def _axisym_disk_path(a: float, t: float, material, pressures, n_elements: int = 48):
+@functools.lru_cache(maxsize=8)
+def _axisym_disk_path(a: float, t: float, material, pressures: tuple, n_elements: int = 48):
     """Volume under a clamped flat disk (radius a, thickness t) at each dead pressure of
-    ``pressures`` (ascending), by the axisymmetric solver (full Newton per load)."""
+    ``pressures`` (ascending), by the axisymmetric solver (full Newton per load; one
+    ``energy_derivatives`` call gives both residual and tangent, where
+    :func:`shellgrip.solvers.newton.newton` would make two).  Cached: the reference does
+    not depend on the 3D mesh it is compared with."""
     from shellgrip.axisym.mesh import Branch, MeridianMesh, graded_nodes
     from shellgrip.axisym.model import AxisymModel
 
@@ -198,7 +203,9 @@ def _axisym_disk_path(a: float, t: float, material, pressures, n_elements: int =
         else:
             raise RuntimeError(f"axisymmetric disk: no convergence at p = {p:.4g} Pa")
         volumes.append(abs(model.volume_derivatives(q)[0]))
-    return np.array(volumes)
+    volumes = np.array(volumes)
+    volumes.setflags(write=False)  # shared by the cache
+    return volumes
 
 
 def film_disk_case(n_circ: int = 32, linear_deflection: float = 10.0,
@@ -232,7 +239,7 @@ def film_disk_case(n_circ: int = 32, linear_deflection: float = 10.0,
     p_end = linear_deflection * 64.0 * D * t / a**4
     factors = np.array([1e-3, 0.01, 0.03, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0])
     ref_factors = np.geomspace(1e-3, 4.0, 50)  # past the stiffer P(V) of 3D
-    v_ref = _axisym_disk_path(a, t, material, p_end * ref_factors)
+    v_ref = _axisym_disk_path(a, t, material, tuple(p_end * ref_factors))
     v_plate = math.pi * a**6 / (192.0 * D)  # volume per unit pressure, linear plate
 
     n_rad = n_rad or max(2, n_circ // 4)

@@ -313,19 +313,15 @@ class PenaltyContact:
             slave, mt, d, sigma = slave[order], mt[order], d[order], sigma[order]
             starts = np.flatnonzero(np.r_[True, slave[1:] != slave[:-1]])
             counts = np.diff(np.r_[starts, slave.size])
-            # the soft minimum's window: triangles within WINDOW smoothing lengths of each
-            # slave's nearest (the sort keeps it first in its group)
-            eps = self.smoothing * g.clearance
-            inside = d <= np.repeat(d[starts], counts) + WINDOW * eps
-            slave, mt, d, sigma = slave[inside], mt[inside], d[inside], sigma[inside]
-            starts = np.flatnonzero(np.r_[True, slave[1:] != slave[:-1]])
-            counts = np.diff(np.r_[starts, slave.size])
             rank = np.arange(slave.size) - np.repeat(starts, counts)
             cand_t = np.repeat(mt[starts][:, None], K, axis=1)
             mask = np.zeros((starts.size, K))
             dk = np.full((starts.size, K), np.inf)
             row = np.repeat(np.arange(starts.size), counts)
-            use = rank < K
+            # the soft minimum's window: triangles within WINDOW smoothing lengths of each
+            # slave's nearest (sorted by distance, they come first in its group)
+            eps = self.smoothing * g.clearance
+            use = (rank < K) & (d <= np.repeat(d[starts], counts) + WINDOW * eps)
             cand_t[row[use], rank[use]] = mt[use]
             mask[row[use], rank[use]] = 1.0
             dk[row[use], rank[use]] = d[use]
