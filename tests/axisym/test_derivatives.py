@@ -85,3 +85,24 @@ def test_harmonic_rigid_rotation_costs_no_energy():
         (A, H) = m.harmonic_matrices(q0, n, [[f["Q"], f["HV"]] for f in F])
         assert np.allclose(A, A.T, atol=1e-10 * np.abs(A).max())
         assert np.all(np.linalg.eigvalsh(A) > 0)
+
+
+def test_harmonic_bands_are_the_band_of_the_dense_harmonic_matrices():
+    # the stability checks combine n^k P_k inside the band of each DOF layout; the same
+    # matrices as harmonic_matrices_many (layouts: n = 1, n = 2, n >= 3)
+    import pytest
+
+    from shellgrip.axisym.model import banded_upper, bandwidth
+
+    m, q, _ = _model_and_state()
+    forms = m.point_forms(q)
+    per_branch = [[F["Q"] + 40.0 * F["HV"]] for F in forms]
+    ns = list(range(1, 16))
+    bands = m.harmonic_bands_many(q, ns, [f[0] for f in per_branch])
+    for n, (A,) in zip(ns, m.harmonic_matrices_many(q, ns, per_branch), strict=True):
+        ab, u = bands[n]
+        assert bandwidth(A) <= u
+        ref = banded_upper(A, u)
+        assert np.abs(ab - ref).max() <= 1e-13 * np.abs(ref).max()
+    with pytest.raises(ValueError, match="n >= 1"):
+        m.harmonic_bands_many(q, [0, 2], [f[0] for f in per_branch])

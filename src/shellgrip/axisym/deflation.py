@@ -227,8 +227,17 @@ class GripperPath:
         per_branch = [[F["Q"] + P * F["HV"]] for F in forms]
         bad = []
         harmonics = [int(n) for n in harmonics]
-        mats = self.model.harmonic_matrices_many(q, harmonics, per_branch)
         with_contact = self.opt.contact and self.opt.contact_in_checks
+        if not with_contact and all(n >= 1 for n in harmonics):
+            # the n >= 1 matrices combined inside their band (no dense matrix per n)
+            bands = self.model.harmonic_bands_many(q, harmonics, [b[0] for b in per_branch])
+            for n in harmonics:
+                try:
+                    sla.cholesky_banded(bands[n][0], lower=False, check_finite=False)
+                except sla.LinAlgError:
+                    bad.append(n)
+            return bad
+        mats = self.model.harmonic_matrices_many(q, harmonics, per_branch)
         for n, (A,) in zip(harmonics, mats, strict=True):
             if with_contact:
                 A = A + self.contact.harmonic_stiffness(q, n)

@@ -358,6 +358,7 @@ class AxisymModel:
         self.index, self.sign, self.n_dof = _dof_map(mesh, None)
         self._harm: dict[int, tuple] = {}
         self._jet_maps: dict[tuple, tuple] = {}
+        self._bands: dict[tuple, int] = {}  # harmonic layout -> half-bandwidth
         self._kcache: dict = {}
         # n = 0 jet maps restricted to the meridian components (a, c): (ne, ng, 18, 8)
         self._B0 = []
@@ -631,6 +632,47 @@ class AxisymModel:
                 per_n[n] = out if prev is None else [m + o for m, o in
                                                      zip(prev, out, strict=True)]
         return [per_n[n] for n in harmonics]
+
+    def harmonic_bands_many(self, q, harmonics, form) -> dict:
+        """The upper banded storage (u + 1, n_dof_n) of one pointwise form's harmonic-n
+        matrix for several n >= 1 (``form``: per branch, one (ne, ng, 18, 18) array):
+        ``{n: (ab, u)}``, u the half-bandwidth.  The same matrices as
+        :meth:`harmonic_matrices_many` (to round-off), formed faster when many wave numbers
+        share a DOF layout (all n >= 3 do): the five coefficients P_k of sum_k n^k P_k are
+        scattered once per layout and combined per n inside the band."""
+        harmonics = [int(n) for n in harmonics]
+        if any(n < 1 for n in harmonics):
+            raise ValueError(f"harmonic_bands_many takes n >= 1, got {harmonics}")
+        qn = self.node_values(q)
+        groups: dict = {}  # DOF layout -> wave numbers
+        for n in harmonics:
+            index, sign, nd = self.harmonic_dofs(n)
+            groups.setdefault((nd, index.tobytes(), sign.tobytes()), []).append(n)
+        coeffs = []
+        for bi, (bd, F) in enumerate(zip(self.branches, form, strict=True)):
+            t, nrm, lam = _node_frames(bd, self._branch_nodes(bd, qn))
+            local = bd.elem_nodes - bd.elem_nodes[0, 0]
+            T = _element_transform(t, nrm, lam, local)[:, None]
+            coeffs.append(self._harmonic_coefficients(bi, bd, T, [F])[0])
+        out = {}
+        for ns in groups.values():
+            index, sign, nd = self.harmonic_dofs(ns[0])
+            P = [0.0] * 5
+            for bd, Pb in zip(self.branches, coeffs, strict=True):
+                gi, gs = self._gidx(bd, index, sign)
+                for k in range(5):
+                    P[k] = P[k] + _scatter_matrix(Pb[k], gi, gs, nd)
+            key = (nd, index.tobytes(), sign.tobytes())
+            if key not in self._bands:  # the band depends on the layout only
+                self._bands[key] = bandwidth(sum(np.abs(Pk) for Pk in P))
+            u = self._bands[key]
+            bands = [banded_upper(Pk, u) for Pk in P]
+            for n in ns:
+                ab = bands[4]
+                for k in (3, 2, 1, 0):  # Horner in n
+                    ab = ab * float(n) + bands[k]
+                out[n] = (ab, u)
+        return out
 
     def _harmonic_coefficients(self, bi, bd, T, fl):
         """Per form, the coefficients P_k (k = 0..4, each (ne, 12, 12)) of the n >= 1
