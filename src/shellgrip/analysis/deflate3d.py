@@ -129,10 +129,12 @@ class Deflate3DOptions:
             for this quasi-static run, not physics; the energy removed is reported as
             ``energy_removed_J`` and as a fraction of the largest strain energy); "stop":
             stop the run there (regime undetermined; default).
-        newton: dynamic: "full" Newton (the tangent at every iterate that takes a
-            correction; the converging iterate is evaluated without it) or "modified"
-            (the factorised tangent is kept while each correction cuts the residual by
-            4x; ``shellgrip.solvers.dynamics.DynamicsOptions.newton``).
+        newton: dynamic: "modified" (the default since session 12: the factorised tangent
+            is kept while each correction cuts the residual by 4x;
+            ``shellgrip.solvers.dynamics.DynamicsOptions.newton``; the same class as full
+            Newton on the 10 designs compared in docs/deflation.md, 1.1-1.6x faster) or
+            "full" Newton (the tangent at every iterate that takes a correction; the
+            converging iterate is evaluated without it).
         stall_check: dynamic: from this Newton iteration on, a step whose residual has not
             halved over the last 3 iterations is given up and retried with a smaller dt
             (0: off, the default; ``DynamicsOptions.stall_check``: faster where many
@@ -167,7 +169,7 @@ class Deflate3DOptions:
     contact_stiffness: float | None = None
     energy_tol: float | None = 0.02
     energy_excess: str = "stop"
-    newton: str = "full"
+    newton: str = "modified"
     stall_check: int = 0
 
     def __post_init__(self):

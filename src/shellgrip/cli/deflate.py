@@ -35,10 +35,10 @@ def register(app: typer.Typer) -> None:
         energy_excess: str = typer.Option(None, help="shell, dynamic: a step still gaining "
                                                      "energy at dt_min: stop (default) or "
                                                      "project (its velocity scaled down)."),
-        newton: str = typer.Option(None, help="shell, dynamic: full (default) or modified "
-                                              "Newton (the factorised tangent kept while it "
-                                              "contracts; 1.5x faster without a snap, but "
-                                              "it moves a snap: docs/deflation.md)."),
+        newton: str = typer.Option(None, help="shell, dynamic: modified (default: the "
+                                              "factorised tangent kept while it contracts, "
+                                              "1.1-1.6x faster) or full Newton "
+                                              "(docs/deflation.md)."),
         quiet: bool = typer.Option(False, help="no progress lines."),
         json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
     ):
