@@ -1,9 +1,10 @@
 """Derivatives against finite differences (STYLE.md #5) and internal consistency."""
 
 import numpy as np
+import pytest
 
 from shellgrip.axisym.mesh import gripper_mesh
-from shellgrip.axisym.model import AxisymModel
+from shellgrip.axisym.model import AxisymModel, banded_upper, bandwidth
 from shellgrip.design import GripperDesign
 
 
@@ -90,10 +91,6 @@ def test_harmonic_rigid_rotation_costs_no_energy():
 def test_harmonic_bands_are_the_band_of_the_dense_harmonic_matrices():
     # the stability checks combine n^k P_k inside the band of each DOF layout; the same
     # matrices as harmonic_matrices_many (layouts: n = 1, n = 2, n >= 3)
-    import pytest
-
-    from shellgrip.axisym.model import banded_upper, bandwidth
-
     m, q, _ = _model_and_state()
     forms = m.point_forms(q)
     per_branch = [[F["Q"] + 40.0 * F["HV"]] for F in forms]

@@ -184,3 +184,32 @@ def test_soft_minimum_takes_every_equally_near_triangle():
     _, _, mask, overlap, _, _ = contact.pairs(points)
     assert 0 < mask.sum() < n
     assert overlap[0] == pytest.approx(delta + eps * np.log(mask.sum()), rel=1e-6)
+
+
+def test_a_large_master_triangle_is_found_behind_many_nearer_centroids():
+    # session 12: a film vertex over the corner of a large shell triangle (16 clearances
+    # long) whose centroid was the 13th nearest; the k-d tree took the 12 nearest
+    # centroids, so the contact missed the triangle until the vertex was 0.73 c deep.
+    # Here 16 small triangles 2 c away have nearer centroids than the large one.
+    c, depth = 1e-3, 0.3e-3
+    big = np.array([[0.0, 0.0, 0.0], [16 * c, 0.0, 0.0], [0.0, 16 * c, 0.0]])
+    pts, tri = [big], [[0, 1, 2]]
+    for k in range(16):
+        a = 2 * np.pi * k / 16
+        p0 = np.array([2 * c * np.cos(a) - 0.5 * c, 2 * c * np.sin(a) - 0.5 * c, -2 * c])
+        pts.append(p0 + np.array([[0, 0, 0], [0.1 * c, 0, 0], [0, 0.1 * c, 0]]))
+        tri.append([3 + 3 * k, 4 + 3 * k, 5 + 3 * k])
+    slave = np.array([[0.2 * c, 0.2 * c, -(c - depth)]])  # below the big triangle's corner
+    points = np.vstack(pts + [slave])
+    tri = np.array(tri)
+    s = len(points) - 1
+    cen = points[tri].mean(axis=1)
+    dist = np.linalg.norm(cen - points[s], axis=1)
+    assert (dist < dist[0]).sum() >= 12  # the big triangle is beyond the 12 nearest centroids
+    contact = PenaltyContact((ContactGroup(np.array([s]), np.arange(len(tri)), c, "big"),),
+                             1e6, np.full(len(points), 1e-6), points.copy(), tri,
+                             exclusion=0.0)
+    slave_ids, cand, mask, overlap, _, _ = contact.pairs(points)
+    assert list(slave_ids) == [s]
+    assert cand[0, 0] == 0 and mask.sum() == 1  # the small ones are outside the window
+    assert overlap[0] == pytest.approx(depth, rel=1e-9)

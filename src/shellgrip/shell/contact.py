@@ -6,8 +6,10 @@ vertex, its signed distance to the shell's deformed mid-surface minus the half-t
 of both, the *gap* (m): positive while the two surfaces are apart, zero when their faces
 touch, negative when they overlap.
 
-Method: for each film vertex, the nearest shell triangles by centroid (a k-d tree over
-the shell triangles, ``k`` candidates) are tested with an exact point-triangle distance d.
+Method: for each film vertex, the shell triangles that can be nearest (a k-d tree over
+the shell triangles' centroids: the ``k`` nearest centroids bound the distance, and every
+centroid within that bound plus the triangles' centroid-to-vertex reach is tested) are
+tested with an exact point-triangle distance d.
 The side comes from the offset along the closest triangle's normal (outward from the
 cavity): on the cavity side the gap is d - (h + t)/2; a vertex that has passed through the
 shell has gap -(d + (h + t)/2).
@@ -86,6 +88,27 @@ def _barycentric(q, a, b, c) -> np.ndarray:
     return np.stack([1.0 - l1 - l2, l1, l2], axis=1)
 
 
+def near_triangles(tree, points: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray]:
+    """(point index, triangle index) of every triangle whose centroid (the k-d ``tree``'s
+    points) lies within ``radius`` (scalar or one per point) of each point.
+
+    With ``radius`` = D + (the largest centroid-to-vertex distance of the triangles) this
+    holds every triangle with any point within D: a fixed number of nearest centroids does
+    not (session 12: on large shell triangles, 16 clearances long, the nearest triangle of
+    a film vertex was the 13th nearest centroid, so the contact saw it only once deep)."""
+    lists = tree.query_ball_point(points, r=radius)
+    counts = np.fromiter((len(v) for v in lists), dtype=np.int64, count=len(lists))
+    pi = np.repeat(np.arange(len(lists)), counts)
+    ti = (np.concatenate([np.asarray(v, dtype=np.int64) for v in lists]) if counts.sum()
+          else np.zeros(0, np.int64))
+    return pi, ti
+
+
+def _vertex_reach(P: np.ndarray) -> float:
+    """Largest distance from a triangle's centroid to its vertices, over triangles P (m, 3, 3)."""
+    return float(np.max(np.linalg.norm(P - P.mean(axis=1, keepdims=True), axis=2)))
+
+
 def film_shell_gap(points: np.ndarray, triangles: np.ndarray, part: np.ndarray, h: float,
                    t: float, k: int = 8) -> np.ndarray:
     """(n_film_only,) gap (m) of every film vertex that is not a shell vertex.
@@ -107,19 +130,23 @@ def film_shell_gap(points: np.ndarray, triangles: np.ndarray, part: np.ndarray, 
     nrm = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     tree = cKDTree(cent)
+    xf = points[film_nodes]
+    # the k nearest centroids bound each film vertex's distance to the shell; every
+    # triangle nearer than that bound has its centroid within bound + reach
     kk = min(k, len(st))
-    _, cand = tree.query(points[film_nodes], k=kk)
+    _, cand = tree.query(xf, k=kk)
     cand = np.atleast_2d(cand).reshape(len(film_nodes), kk)
-    x = np.repeat(points[film_nodes], kk, axis=0)
     ci = cand.ravel()
-    q = _point_triangle(x, P[ci, 0], P[ci, 1], P[ci, 2])
-    dist = np.linalg.norm(x - q, axis=1).reshape(len(film_nodes), kk)
-    best = np.argmin(dist, axis=1)
-    rows = np.arange(len(film_nodes))
-    tri_best = cand[rows, best]
-    d = dist[rows, best]
-    offset = np.einsum("ij,ij->i", points[film_nodes] - q.reshape(len(film_nodes), kk, 3)[
-        rows, best], nrm[tri_best])
+    xr = np.repeat(xf, kk, axis=0)
+    q = _point_triangle(xr, P[ci, 0], P[ci, 1], P[ci, 2])
+    bound = np.linalg.norm(xr - q, axis=1).reshape(len(film_nodes), kk).min(axis=1)
+    pi, ti = near_triangles(tree, xf, bound * (1 + 1e-9) + _vertex_reach(P))
+    q = _point_triangle(xf[pi], P[ti, 0], P[ti, 1], P[ti, 2])
+    dist = np.linalg.norm(xf[pi] - q, axis=1)
+    order = np.lexsort((dist, pi))  # per film vertex, nearest first
+    first = order[np.flatnonzero(np.r_[True, pi[order][1:] != pi[order][:-1]])]
+    tri_best, d = ti[first], dist[first]
+    offset = np.einsum("ij,ij->i", xf - q[first], nrm[tri_best])
     half = 0.5 * (h + t)
     # cavity side (offset < 0): the faces are apart by d - half; passed through: negative
     return np.where(offset <= 0, d - half, -(d + half))
@@ -130,9 +157,10 @@ def film_shell_gap(points: np.ndarray, triangles: np.ndarray, part: np.ndarray, 
 NEAREST = 12
 #: the soft minimum's window, in smoothing lengths beyond the nearest distance: a triangle
 #: leaving it takes a term exp(-WINDOW) ~ 2e-9 of the sum with it, so the contact force is
-#: smooth to that order when candidates come and go (among the ``candidates`` nearest
-#: triangles by centroid that the k-d tree preselects: a triangle missed there is still a
-#: jump, not seen so far).  Before session 11 the 6 nearest were kept whatever their
+#: smooth to that order when candidates come and go (the k-d tree preselects every
+#: triangle with a point within 3 clearances, :func:`near_triangles`, so none is missed;
+#: before session 12 it took the 12 nearest centroids, and a nearest triangle missed there
+#: was a jump in the force).  Before session 11 the 6 nearest were kept whatever their
 #: distance: around a master vertex, where 6 or more triangles are equally near, the
 #: choice changed between Newton iterates and the force kinked; a thin design stopped at
 #: dt_min on the residual floor this left.
@@ -255,7 +283,6 @@ class PenaltyContact:
     reference: np.ndarray
     triangles: np.ndarray
     exclusion: float
-    candidates: int = 12
     smoothing: float = 0.02
     _ref_centroids: np.ndarray = field(init=False, repr=False)
 
@@ -277,14 +304,8 @@ class PenaltyContact:
             tri = self.triangles[g.masters]
             P = x[tri]
             tree = cKDTree(P.mean(axis=1))
-            kk = min(self.candidates, len(g.masters))
-            reach = g.clearance * 2.0 + float(np.max(np.linalg.norm(P[:, 1] - P[:, 0],
-                                                                    axis=1)))
-            _, cand = tree.query(x[g.slaves], k=kk, distance_upper_bound=reach)
-            cand = np.asarray(cand).reshape(len(g.slaves), kk)
-            ok = cand < len(g.masters)
-            si = np.repeat(np.arange(len(g.slaves)), kk)[ok.ravel()]
-            ci = cand.ravel()[ok.ravel()]
+            # every triangle with a point within 3 clearances (the ``near`` test below)
+            si, ci = near_triangles(tree, x[g.slaves], 3.0 * g.clearance + _vertex_reach(P))
             if si.size == 0:
                 continue
             slave = g.slaves[si]
