@@ -44,3 +44,24 @@ def test_gap_of_the_flat_film_and_of_a_film_through_the_shell():
     x[c] = [0.0, 0.0, R + 1e-3]
     gap2 = film_shell_gap(x, mesh.triangles, part, h, t)
     assert gap2[k] == pytest.approx(-(1e-3 + (h + t) / 2), rel=0.02)
+
+
+def test_film_shell_gap_finds_a_large_shell_triangle_behind_nearer_centroids():
+    # the monitor's nearest shell triangle: a large one (16 mm) under a film vertex, and
+    # 16 small shell triangles 2 mm away whose centroids are nearer (session 12: the 8
+    # nearest centroids alone would report the small ones' gap)
+    c = 1e-3  # (h + t) / 2
+    pts = [[0.0, 0.0, 0.0], [16 * c, 0.0, 0.0], [0.0, 16 * c, 0.0]]
+    tri, part = [[0, 1, 2]], [0]
+    for k in range(16):
+        a = 2 * np.pi * k / 16
+        p0 = np.array([2 * c * np.cos(a) - 0.5 * c, 2 * c * np.sin(a) - 0.5 * c, -2 * c])
+        pts += [p0, p0 + [0.1 * c, 0, 0], p0 + [0, 0.1 * c, 0]]
+        tri.append([3 + 3 * k, 4 + 3 * k, 5 + 3 * k])
+        part.append(0)
+    n = len(pts)
+    pts += [[0.2 * c, 0.2 * c, -0.7 * c], [0.2 * c, 0.0, -60 * c], [0.0, 0.2 * c, -60 * c]]
+    tri.append([n, n + 1, n + 2])  # a film triangle; its first vertex 0.7 c under the shell
+    part.append(1)
+    gap = film_shell_gap(np.array(pts), np.array(tri), np.array(part), h=c, t=c)
+    assert gap[0] == pytest.approx(0.7 * c - c, rel=1e-9)  # overlap 0.3 c

@@ -117,7 +117,8 @@ def film_shell_gap(points: np.ndarray, triangles: np.ndarray, part: np.ndarray, 
         points: (n, 3) deformed vertex positions (m).
         triangles: (m, 3) outward-oriented triangles; part: (m,) 0 shell, 1 film.
         h, t: shell and film thickness (m).
-        k: candidate shell triangles per film vertex (nearest by centroid).
+        k: nearest shell centroids per film vertex that bound its distance (every triangle
+            that can be nearer is then tested).
     """
     from scipy.spatial import cKDTree
 
