@@ -12,6 +12,9 @@
 6. Gripper deflation past contact (to dVbar = -0.86): penetration and contact force.
 7. A thin-shell gripper's axisymmetric pressure maximum by arc length and volume control
    (alone: ``--limit-point``).
+8. The thinnest gripper shells (hbar 0.005) to their first bifurcation.
+9. The harmonic stability check of one converged point: a dense matrix per wave number
+   against the banded combination the deflation uses (alone: ``--checks``).
 
 Timings depend on the machine: every row gives the wall time and the CPU time of this
 process (time.process_time), and the load average (os.getloadavg) is printed at the start
@@ -141,6 +144,7 @@ def main(quick: bool = False) -> None:
               f"{r['P_norm'][-1]:8.4f}")
     limit_point_case()
     thin_gripper_case()
+    checks_case()
     print(f"end: {_load()}")
 
 
@@ -186,8 +190,60 @@ def limit_point_case() -> None:
               f"{lp['dVbar']:12.4f} {lp['P_norm']:10.4f} {str(mono):>10}")
 
 
+def checks_case(repeat: int = 5) -> None:
+    """9. One converged deflated point (dVbar -0.2) of three designs: the time of the
+    stability check of every default harmonic n >= 2, formed as a dense matrix per n
+    (``harmonic_matrices_many``) or combined inside the band (``harmonic_bands_many``, what
+    ``GripperPath.unstable_harmonics`` does), and whether the two find the same unstable n."""
+    from shellgrip.axisym.deflation import DeflationOptions, GripperPath, default_harmonics
+    from shellgrip.design import GripperDesign
+
+    print("\n== 9. harmonic stability check of one point: dense per n vs banded ==")
+    print(f"{'hbar':>6} {'tbar':>6} {'harmonics':>9} {'dofs':>5} {'dense ms':>9} "
+          f"{'banded ms':>9} {'speed-up':>8} {'same':>5}")
+    for hbar, tbar in ((0.052, 0.048), (0.0113, 0.035), (0.005, 0.05)):
+        path = GripperPath(GripperDesign.from_normalized(hbar, tbar), DeflationOptions())
+        y = np.zeros(path.n + 1)
+        for target in np.linspace(0.02, 0.2, 10):
+            res = path.solve_at(y, target)
+            y = res.x
+        ns = [n for n in default_harmonics(hbar) if n >= 2]
+        q, P = path.split(y)
+        forms = [[F["Q"] + P * F["HV"]] for F in path.model.point_forms(q)]
+
+        bad_dense, bad_band = _dense_check(path.model, q, ns, forms), \
+            path.unstable_harmonics(y, ns)
+        with _Clock() as cd:
+            for _ in range(repeat):
+                _dense_check(path.model, q, ns, forms)
+        with _Clock() as cb:
+            for _ in range(repeat):
+                path.unstable_harmonics(y, ns)
+        print(f"{hbar:6.4f} {tbar:6.3f} {len(ns):9d} {path.model.harmonic_dofs(3)[2]:5d} "
+              f"{1e3 * cd.wall / repeat:9.2f} {1e3 * cb.wall / repeat:9.2f} "
+              f"{cd.wall / cb.wall:8.2f} {str(bad_dense == bad_band):>5}")
+
+
+
+def _dense_check(model, q, ns, forms) -> list:
+    """Unstable wave numbers from one dense harmonic matrix per n (the pre-session-12 way)."""
+    import scipy.linalg as sla
+
+    from shellgrip.axisym.model import cholesky_banded
+
+    bad = []
+    for n, (A,) in zip(ns, model.harmonic_matrices_many(q, ns, forms), strict=True):
+        try:
+            cholesky_banded(A)
+        except sla.LinAlgError:
+            bad.append(n)
+    return bad
+
+
 if __name__ == "__main__":
     if "--limit-point" in sys.argv:
         limit_point_case()
+    elif "--checks" in sys.argv:
+        checks_case()
     else:
         main(quick="--quick" in sys.argv)

@@ -606,9 +606,7 @@ class AxisymModel:
         qn = self.node_values(q)
         per_n: dict[int, list] = {}
         for bi, (bd, fl) in enumerate(zip(self.branches, forms, strict=True)):
-            t, nrm, lam = _node_frames(bd, self._branch_nodes(bd, qn))
-            local = bd.elem_nodes - bd.elem_nodes[0, 0]
-            T = _element_transform(t, nrm, lam, local)[:, None]  # (ne, 1, 12, 12)
+            T = self._harmonic_transform(bd, qn)
             ne, ng = bd.w.shape
             coeffs = None
             for n in harmonics:
@@ -648,21 +646,16 @@ class AxisymModel:
         for n in harmonics:
             index, sign, nd = self.harmonic_dofs(n)
             groups.setdefault((nd, index.tobytes(), sign.tobytes()), []).append(n)
-        coeffs = []
-        for bi, (bd, F) in enumerate(zip(self.branches, form, strict=True)):
-            t, nrm, lam = _node_frames(bd, self._branch_nodes(bd, qn))
-            local = bd.elem_nodes - bd.elem_nodes[0, 0]
-            T = _element_transform(t, nrm, lam, local)[:, None]
-            coeffs.append(self._harmonic_coefficients(bi, bd, T, [F])[0])
+        coeffs = [self._harmonic_coefficients(bi, bd, self._harmonic_transform(bd, qn), [F])[0]
+                  for bi, (bd, F) in enumerate(zip(self.branches, form, strict=True))]
         out = {}
-        for ns in groups.values():
+        for key, ns in groups.items():
             index, sign, nd = self.harmonic_dofs(ns[0])
             P = [0.0] * 5
             for bd, Pb in zip(self.branches, coeffs, strict=True):
                 gi, gs = self._gidx(bd, index, sign)
                 for k in range(5):
                     P[k] = P[k] + _scatter_matrix(Pb[k], gi, gs, nd)
-            key = (nd, index.tobytes(), sign.tobytes())
             if key not in self._bands:  # the band depends on the layout only
                 self._bands[key] = bandwidth(sum(np.abs(Pk) for Pk in P))
             u = self._bands[key]
@@ -673,6 +666,12 @@ class AxisymModel:
                     ab = ab * float(n) + bands[k]
                 out[n] = (ab, u)
         return out
+
+    def _harmonic_transform(self, bd, qn):
+        """(ne, 1, 12, 12) element DOF transform of branch ``bd`` at nodal state ``qn``
+        (its node frames), as the harmonic element matrices use it."""
+        t, nrm, lam = _node_frames(bd, self._branch_nodes(bd, qn))
+        return _element_transform(t, nrm, lam, bd.elem_nodes - bd.elem_nodes[0, 0])[:, None]
 
     def _harmonic_coefficients(self, bi, bd, T, fl):
         """Per form, the coefficients P_k (k = 0..4, each (ne, 12, 12)) of the n >= 1
