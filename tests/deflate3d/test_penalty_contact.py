@@ -158,6 +158,51 @@ def test_gripper_contact_is_idle_at_rest_and_catches_a_film_pushed_through_the_s
         assert len(caught) > 0.5 * len(film)
 
 
+def test_the_closing_joint_corner_is_caught_by_the_first_shell_row():
+    """The film's first ring folded up against the shell next to the joint (the corner
+    closed, the film's mid-surface c / 2 inside the shell's, c the clearance) is in
+    contact with the shell triangle it lies on.  With the session-12 exclusion (2 (h + t)
+    from the triangle's centroid) the first ring never met the first shell row: thick
+    designs' corners closed through the shell late in the stroke (docs/deflation.md,
+    session 13)."""
+    import math
+
+    from shellgrip.mesh import gripper_mesh
+    from shellgrip.shell.contact import _point_triangle, gripper_contact
+
+    R = 0.025
+    for (h, t), n in [((2.5e-3, 2.5e-3), 16), ((1.075e-3, 2.5e-3), 20),
+                      ((7.6e-4, 2.4e-3), 24)]:
+        mesh, part = gripper_mesh(R, math.pi / 2, n, n // 4, n // 4)
+        con = gripper_contact(mesh, part, h, t, stiffness=1e7)
+        c = 0.5 * (h + t)
+        x = np.array(mesh.points)
+        film = np.setdiff1d(np.unique(mesh.triangles[part == 1]), mesh.node_sets["equator"])
+        r = np.hypot(x[film, 0], x[film, 1])
+        ring = film[r > r.max() - 1e-9]  # the ring next to the joint
+        s = R - r.max()  # its distance from the joint
+        phi = np.arctan2(x[ring, 1], x[ring, 0])
+        # fold it up onto the shell: the nearest point of the faceted mid-surface to
+        # elevation s / R, then c / 2 inside along that facet's normal
+        on = R * np.c_[np.cos(s / R) * np.cos(phi), np.cos(s / R) * np.sin(phi),
+                       np.sin(s / R) * np.ones_like(phi)]
+        P = x[mesh.triangles[part == 0]]
+        nrm = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        for v, p in zip(ring, on, strict=True):
+            pr = np.repeat(p[None], len(P), 0)
+            q = _point_triangle(pr, P[:, 0], P[:, 1], P[:, 2])
+            k = int(np.argmin(np.linalg.norm(pr - q, axis=1)))
+            x[v] = q[k] - 0.5 * c * nrm[k]
+        slave, _, _, overlap, _, _ = con.pairs(x)
+        got = dict(zip(slave.tolist(), overlap.tolist(), strict=True))
+        for v in ring:
+            assert v in got, (h, t, n, v)
+            # the triangle it lies on is found: overlap c / 2 (to the soft minimum's
+            # eps log K, eps = 0.02 c)
+            assert got[v] == pytest.approx(0.5 * c, abs=0.1 * c), (h, t, n, v)
+
+
 def test_soft_minimum_takes_every_equally_near_triangle():
     # a slave just inside the clearance below the centre of a flat fan of 8 triangles:
     # all 8 are at the same distance (the shared vertex), so the soft minimum is

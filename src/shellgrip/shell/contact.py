@@ -239,6 +239,10 @@ class ContactGroup:
             of the two thicknesses).
         name: label for reports (``"film-shell"``, ...).
         exclusion: (m) reference-distance exclusion of this group (None: the contact's).
+        exclusion_to: what that distance is measured to in the reference state:
+            ``"centroid"`` (the master triangle's centroid) or ``"surface"`` (the exact
+            point-triangle distance: only pairs that touch where the parts meet by
+            construction are left out).
     """
 
     slaves: np.ndarray
@@ -246,6 +250,12 @@ class ContactGroup:
     clearance: float
     name: str = ""
     exclusion: float | None = None
+    exclusion_to: str = "centroid"
+
+    def __post_init__(self):
+        if self.exclusion_to not in ("centroid", "surface"):
+            raise ValueError(f"exclusion_to must be 'centroid' or 'surface', got "
+                             f"{self.exclusion_to!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -271,8 +281,9 @@ class PenaltyContact:
     node-to-surface only (master
     vertices do not see slave triangles unless a second group says so), pairs re-selected
     at every evaluation (the tangent is exact for a fixed active set).  Master triangles
-    whose reference centroid lies within ``exclusion`` of a slave's reference position are
-    never paired with it (neighbours, and the joint where film and shell meet).  The
+    whose reference centroid (or, for a group with ``exclusion_to="surface"``, whose
+    nearest point) lies within ``exclusion`` of a slave's reference position are never
+    paired with it (neighbours, and the joint where film and shell meet).  The
     distance is a soft minimum with smoothing length ``smoothing * c`` over the triangles
     within :data:`WINDOW` smoothing lengths of the nearest (up to :data:`NEAREST`; see
     :func:`_pair_energy_kernels`).
@@ -312,8 +323,13 @@ class PenaltyContact:
             slave = g.slaves[si]
             mt = g.masters[ci]
             excl = self.exclusion if g.exclusion is None else g.exclusion
-            far = np.linalg.norm(self.reference[slave] - self._ref_centroids[mt], axis=1) \
-                > excl
+            X = self.reference[slave]
+            if g.exclusion_to == "surface":
+                T = self.triangles[mt]
+                to = _point_triangle(X, *(self.reference[T[:, k]] for k in range(3)))
+            else:
+                to = self._ref_centroids[mt]
+            far = np.linalg.norm(X - to, axis=1) > excl
             slave, mt = slave[far], mt[far]
             if slave.size == 0:
                 continue
@@ -443,11 +459,17 @@ def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float
     vertices against film triangles (clearance (h + t) / 2), and, with ``self_contact``,
     shell vertices against shell triangles (clearance h: the lobes meeting).
 
-    Exclusion by reference distance: shell-shell pairs within ``exclusion`` (m; default
-    1.5 median edge lengths + 2 h: a shell vertex's own and next-ring triangles) are never
-    formed; film-shell pairs only within 2 (h + t) of each other (the joint, where the two
-    meet by construction) -- the corner next to the joint closes in real deflations of
-    thick shells and must stay in contact."""
+    Exclusion by reference distance: shell-shell pairs whose triangle centroid lies within
+    ``exclusion`` (m; default 1.5 median edge lengths + 2 h: a shell vertex's own and
+    next-ring triangles) are never formed; film-shell pairs only where the vertex lies
+    within h + t (twice the clearance) of the triangle itself, i.e. where the two meet by
+    construction at the joint.  The corner next to the joint closes in real deflations of
+    thick shells and must stay in contact there: until deflate3d-14 film-shell pairs were
+    left out within 2 (h + t) of the triangle's *centroid*, which on coarse meshes took the
+    first film ring off the first shell row, and late in the stroke the closing corner
+    folded the film through the shell there (negative joint angles; the far-side vertices
+    then came into reach of the next triangles with the overlap at the 2 c release limit,
+    a force jump: the late contact stops of docs/deflation.md, session 13)."""
     part = np.asarray(part)
     tri = mesh.triangles
     shell_t = np.flatnonzero(part == 0)
@@ -455,9 +477,9 @@ def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float
     shell_v = np.unique(tri[shell_t])
     film_v = np.setdiff1d(np.unique(tri[film_t]), shell_v)
     shell_only = np.setdiff1d(shell_v, np.unique(tri[film_t]))
-    joint = 2.0 * (h + t)
-    groups = [ContactGroup(film_v, shell_t, 0.5 * (h + t), "film-shell", joint),
-              ContactGroup(shell_only, film_t, 0.5 * (h + t), "shell-film", joint)]
+    joint = h + t
+    groups = [ContactGroup(film_v, shell_t, 0.5 * (h + t), "film-shell", joint, "surface"),
+              ContactGroup(shell_only, film_t, 0.5 * (h + t), "shell-film", joint, "surface")]
     if self_contact:
         groups.append(ContactGroup(shell_only, shell_t, h, "shell-shell"))
     areas = mesh.triangle_areas()
