@@ -464,12 +464,9 @@ def gripper_contact(mesh, part: np.ndarray, h: float, t: float, stiffness: float
     next-ring triangles) are never formed; film-shell pairs only where the vertex lies
     within h + t (twice the clearance) of the triangle itself, i.e. where the two meet by
     construction at the joint.  The corner next to the joint closes in real deflations of
-    thick shells and must stay in contact there: until deflate3d-14 film-shell pairs were
-    left out within 2 (h + t) of the triangle's *centroid*, which on coarse meshes took the
-    first film ring off the first shell row, and late in the stroke the closing corner
-    folded the film through the shell there (negative joint angles; the far-side vertices
-    then came into reach of the next triangles with the overlap at the 2 c release limit,
-    a force jump: the late contact stops of docs/deflation.md, session 13)."""
+    thick shells and must stay in contact there (a centroid rule took the first film ring
+    off the first shell row and let the corner fold through: docs/deflation.md,
+    session 13)."""
     part = np.asarray(part)
     tri = mesh.triangles
     shell_t = np.flatnonzero(part == 0)
