@@ -48,11 +48,25 @@ def test_reference_run_records_the_whole_sequence(reference_and_trial):
     d, ref, _ = reference_and_trial
     assert ref["complete"] and ref["reference"]
     tr = read_trial(d / "ref.csv")
-    # 16 mL at 70 mL/min twice + 2 s idle = 29.4 s of trial time at 200 Hz
-    assert tr.t[-1] == pytest.approx(2 * 16 / 70 * 60 + 2, abs=1.0)
-    assert len(tr) == pytest.approx(200 * tr.t[-1], rel=0.03)
-    assert [s[0] for s in tr.segments()] == ["deflate", "idle", "inflate"]
+    segments = tr.segments()
+    assert [s[0] for s in segments] == ["deflate", "idle", "inflate"]
+    # every 5 ms sample of the 200 Hz board, from the start to the end of the sequence
+    assert np.max(np.diff(tr.t)) < 0.0051
+    assert len(tr) == pytest.approx(200 * (tr.t[-1] - tr.t[0]), abs=2)
     syr = tr.extra["syringe_dV_mL"]
+    # the two strokes, timed by the pump itself: 16 mL at 70 mL/min = 13.71 s each
+    stroke = 16 / 70 * 60
+    moving = np.flatnonzero((syr > 1e-9) & (syr < 16.0 - 1e-6))
+    first, second = moving[moving < segments[1][1]], moving[moving >= segments[1][2]]
+    assert tr.t[first[-1]] - tr.t[first[0]] == pytest.approx(stroke, abs=0.011)
+    assert tr.t[second[-1]] - tr.t[second[0]] == pytest.approx(stroke, abs=0.011)
+    # the idle step lasts its 2 s plus the host's reaction to the pump's stop and to the
+    # end of the step (a pump poll each, and a live-plot render if one falls due); at
+    # speedup 4 each 0.1 s of wall time is 0.4 s of trial time, so under load it is
+    # longer (in one full suite run the trial ended 1.2 s late); it is never shorter
+    idle = tr.t[segments[1][2]] - tr.t[segments[1][1]]
+    assert 2.0 <= idle < 4.0
+    assert tr.t[-1] == pytest.approx(2 * stroke + idle, abs=0.1)
     assert syr.max() == pytest.approx(16.0, abs=1e-6)  # the pump's own target volume
     assert syr[-1] == pytest.approx(0.0, abs=0.05)
     assert {"adc_raw", "seq", "t_device_s"} <= set(tr.extra)
