@@ -268,6 +268,11 @@ def test_interrupted_dynamic_run_resumes_to_the_same_curve(tmp_path):
     with pytest.raises(Kill):
         deflate3d(GripperDesign(), opt, out=out, progress=killer, checkpoint_every=0.0)
     assert (out / "checkpoint.npz").exists()
+    # the contact's committed sides travel with the integrator state (format 3)
+    with np.load(out / "checkpoint.npz") as z:
+        sides = z["state_contact_sides"]
+    assert sides.shape[0] == 3 and sides.dtype == np.int8  # three contact groups
+    assert set(np.unique(sides)) <= {-1, 0, 1}
     lines = []
     res = deflate3d(GripperDesign(), opt, out=out, progress=lines.append, resume=True)
     assert any("resuming at increment" in s for s in lines)

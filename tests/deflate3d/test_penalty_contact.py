@@ -258,3 +258,76 @@ def test_a_large_master_triangle_is_found_behind_many_nearer_centroids():
     assert list(slave_ids) == [s]
     assert cand[0, 0] == 0 and mask.sum() == 1  # the small ones are outside the window
     assert overlap[0] == pytest.approx(depth, rel=1e-9)
+
+
+def _open_edge_patch(c):
+    # a flat master square in x < 0 (normals +z), its open edge along x = 0, and one slave
+    points = np.array([[-0.02, -0.01, 0.0], [0.0, -0.01, 0.0], [0.0, 0.01, 0.0],
+                       [-0.02, 0.01, 0.0], [0.0, 0.0, 0.0]])
+    tri = np.array([[0, 1, 2], [0, 2, 3]])
+    return PenaltyContact((ContactGroup(np.array([4]), np.arange(2), c, "edge"),), 1e6,
+                          np.full(5, 1e-6), points.copy(), tri, exclusion=0.0)
+
+
+def test_a_committed_side_holds_beyond_an_open_edge():
+    # session 14: a film vertex beyond the open rim of the shell surface (the joint) has its
+    # closest point on the rim edge, and the offset from it lies almost in the master's
+    # plane: the geometric side is the sign of a near-zero product.  Read afresh, the
+    # overlap of a vertex 0.95 c from the edge jumped from 0.05 c to 1.95 c when it moved
+    # 0.2 c across the plane; the committed side keeps it at 0.05 c.
+    c = 1e-3
+    contact = _open_edge_patch(c)
+    below = np.array([np.sqrt(0.95**2 - 0.1**2) * c, 0.0, -0.1 * c])
+    above = below * [1, 1, -1]
+    x = np.array(contact.reference)
+
+    def overlap(p):
+        x[4] = p
+        slave, _, _, g, _, sigma = contact.pairs(x)
+        assert list(slave) == [4]
+        return g[0], sigma[0]
+
+    assert overlap(below) == pytest.approx((0.05 * c, -1.0), abs=1e-9 * c)
+    assert overlap(above) == pytest.approx((1.95 * c, 1.0), abs=1e-9 * c)  # the jump
+    x[4] = below
+    contact.commit(x)
+    assert contact.sides[0, 4] == -1 and np.count_nonzero(contact.sides) == 1
+    assert overlap(above) == pytest.approx((0.05 * c, -1.0), abs=1e-9 * c)
+    # the energy and its gradient use the committed side too (no jump in the force)
+    x[4] = above
+    f_above = contact.forces(x)[12:15]
+    x[4] = below
+    f_below = contact.forces(x)[12:15]
+    assert np.linalg.norm(f_above) == pytest.approx(np.linalg.norm(f_below), rel=1e-6)
+    assert np.linalg.norm(f_above) == pytest.approx(1e6 * 1e-6 * 0.05 * c, rel=1e-6)
+
+
+def test_a_real_crossing_takes_the_geometric_side_and_leaving_forgets_it():
+    c = 1e-3
+    contact = _open_edge_patch(c)
+    x = np.array(contact.reference)
+    x[4] = [-0.005, -0.005, -0.5 * c]  # below one triangle, half a clearance deep
+    contact.commit(x)
+    assert contact.sides[0, 4] == -1
+    # pushed through the mid-surface (0.1 c beyond it, within SIDE_ZONE c): the geometric
+    # side, overlap c + d, so the penalty keeps pushing it back
+    from shellgrip.shell.contact import SIDE_ZONE
+
+    assert 0.1 < SIDE_ZONE
+    x[4, 2] = 0.1 * c
+    _, _, _, g, _, sigma = contact.pairs(x)
+    assert sigma[0] == 1.0 and g[0] == pytest.approx(1.1 * c, rel=1e-9)
+    # the same vertex 0.5 c beyond, outside the zone: the committed side (c - d)
+    x[4, 2] = 0.5 * c
+    _, _, _, g, _, sigma = contact.pairs(x)
+    assert sigma[0] == -1.0 and g[0] == pytest.approx(0.5 * c, rel=1e-9)
+    # a commit with the vertex beyond 3 clearances forgets its side
+    x[4, 2] = -3.5 * c
+    contact.commit(x)
+    assert not np.any(contact.sides)
+    with pytest.raises(ValueError, match="contact sides"):
+        contact.restore_sides(np.full((1, 5), 2))
+    with pytest.raises(ValueError, match="contact sides"):
+        contact.restore_sides(np.zeros((2, 5)))
+    contact.restore_sides(np.array([[0, 0, 0, 0, 1]]))
+    assert contact.sides[0, 4] == 1

@@ -319,7 +319,9 @@ class _Checkpoint:
     def __init__(self, out: Path, design, options):
         self.path = Path(out) / "checkpoint.npz"
         spec = json.dumps({"design": design.to_dict(), "options": repr(options),
-                           "format": 2},  # 2: readings carry the film-on-shell fraction
+                           # 2: readings carry the film-on-shell fraction; 3: the
+                           # state carries the contact's committed sides
+                           "format": 3},
                           sort_keys=True, default=str)
         self.tag = hashlib.sha256(spec.encode()).hexdigest()
         self.last = -math.inf
@@ -801,11 +803,20 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
                            stall_check=o.stall_check)
     u0 = np.zeros(model.n_free)
     if restart is None:
+        model.commit(u0)
         log_state(0, 0.0, u0, 0.0, 0.0, 0, 0.0, V0)
+    else:
+        restart = dict(restart)
+        sides = restart.pop("contact_sides", None)
+        if model.contact is not None:
+            if sides is None:
+                raise ValueError("the checkpoint has no contact sides")
+            model.contact.restore_sides(sides)
     last = {"u": u0 if restart is None else np.asarray(restart["u"])}
 
     def on_step(info):
         last["u"] = info["u"]
+        model.commit(info["u"])
         if diagnostics is not None:
             diagnostics["energy_removed_J"] = info["restart"]["energy_removed"]
             diagnostics["energy_projections"] = info["restart"]["energy_projections"]
@@ -813,7 +824,8 @@ def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_st
         log_state(info["step"], info["t"], info["u"], info["lam"], info["kinetic"],
                   info["iterations"], info["dt"], target(info["t"]))
         if checkpoint is not None:
-            checkpoint(info["restart"])
+            sides = {} if model.contact is None else {"contact_sides": model.contact.sides}
+            checkpoint({**info["restart"], **sides})
 
     try:
         integrate(system, u0, dopt, on_step=on_step, keep_every=10**9, restart=restart)
@@ -917,6 +929,7 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
     u = np.zeros(n)
     lam = 0.0
     tau = 0.0
+    model.commit(u)
     if log_state:
         log_state(0, 0.0, u, lam, 0.0, 0, 0.0, V0)
     tu, tl = tangent(u, lam, tau)
@@ -987,6 +1000,7 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
         s_total += ds
         prev = (u1 - u, t1 - tau)
         u, lam, tau = u1, l1, t1
+        model.commit(u)
         tau_min = min(tau_min, tau)
         if log_state:
             log_state(k, s_total, u, lam, 0.0, it, ds, V0 * (1.0 + tau))

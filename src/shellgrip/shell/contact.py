@@ -166,6 +166,11 @@ NEAREST = 12
 #: choice changed between Newton iterates and the force kinked; a thin design stopped at
 #: dt_min on the residual floor this left.
 WINDOW = 20.0
+#: side memory (:meth:`PenaltyContact.commit`): a slave's committed side is kept while it
+#: stays farther than this many clearances from the master surface; nearer, the side is
+#: read from the geometry again (where a vertex really crosses, the two sides' overlaps
+#: c - d and c + d meet at d = 0, and differ by 2 SIDE_ZONE c at the zone's edge)
+SIDE_ZONE = 0.25
 
 
 def _pair_energy_kernels():
@@ -277,6 +282,17 @@ class PenaltyContact:
     Young modulus over the smaller thickness) a 1 kPa contact pressure on the default
     gripper overlaps 0.02 mm, 2 % of the film thickness.
 
+    The side of a slave is read from the geometry (vertex normals of the master,
+    interpolated at the closest point) only where nothing better is known.  Near a fold
+    or crease of the master two equally near triangles can give opposite sides to a
+    vertex that is a clearance away from both: read afresh at each evaluation, its overlap
+    then jumps from 0 to 2 c between two Newton iterates (docs/deflation.md, session 14).
+    A path-following solver therefore calls :meth:`commit` at each accepted state: every
+    slave within 3 clearances keeps the side it had there for the next states, until it
+    comes within :data:`SIDE_ZONE` clearances of the master surface (where a real
+    crossing happens) or leaves the 3 clearances.  Without commits (static solves,
+    the tests of single states) every side is read from the geometry.
+
     Approximations (named): the soft minimum over the nearest triangles (below),
     node-to-surface only (master
     vertices do not see slave triangles unless a second group says so), pairs re-selected
@@ -297,22 +313,68 @@ class PenaltyContact:
     exclusion: float
     smoothing: float = 0.02
     _ref_centroids: np.ndarray = field(init=False, repr=False)
+    _sides: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         if not (math.isfinite(self.stiffness) and self.stiffness > 0):
             raise ValueError(f"contact stiffness must be > 0 Pa/m, got {self.stiffness!r}")
         object.__setattr__(self, "_ref_centroids",
                            self.reference[self.triangles].mean(axis=1))
+        object.__setattr__(self, "_sides",
+                           np.zeros((len(self.groups), len(self.reference)), np.int8))
+
+    @property
+    def sides(self) -> np.ndarray:
+        """(groups, n) int8 copy of the committed sides (+-1; 0 where none is kept)."""
+        return self._sides.copy()
+
+    def restore_sides(self, sides) -> None:
+        """Set the committed sides (as returned by :attr:`sides`, e.g. from a
+        checkpoint)."""
+        sides = np.asarray(sides)
+        if sides.shape != self._sides.shape or not np.all(np.isin(sides, (-1, 0, 1))):
+            raise ValueError(f"contact sides must be a {self._sides.shape} array of -1, 0 "
+                             f"and 1, got shape {sides.shape}")
+        self._sides[...] = sides
+
+    def commit(self, x: np.ndarray) -> None:
+        """Remember, at an accepted state ``x`` (n, 3), the side of every slave within 3
+        clearances of its master surface (the side used there); the others are
+        forgotten."""
+        sides = np.zeros_like(self._sides)
+        for gi, slave, _, _, _, side in self._near(x):
+            sides[gi, slave] = side.astype(np.int8)
+        self._sides[...] = sides
 
     def pairs(self, x: np.ndarray):
         """Active slaves at deformed positions ``x`` (n, 3): (slave (k,), candidate
         triangles (k, NEAREST) (padded with the nearest), mask (k, NEAREST), overlap
         (k,) m (with the soft-minimum distance), clearance (k,) m, side sigma (k,))."""
+        K = NEAREST
+        out = []
+        for gi, slave, cand_t, mask, dsoft, sigma in self._near(x):
+            c = self.groups[gi].clearance
+            gap0 = c + sigma * dsoft
+            active = (gap0 > 0) & (gap0 < 2.0 * c)
+            if not np.any(active):
+                continue
+            out.append((slave[active], cand_t[active], mask[active], gap0[active],
+                        np.full(active.sum(), c), sigma[active]))
+        if not out:
+            e = np.zeros(0, np.int64)
+            return (e, np.zeros((0, K), np.int64), np.zeros((0, K)), np.zeros(0),
+                    np.zeros(0), np.zeros(0))
+        return tuple(np.concatenate(v) for v in zip(*out, strict=True))
+
+    def _near(self, x: np.ndarray):
+        """Per group with slaves within 3 clearances of its masters at ``x``: (group
+        index, slave (k,), candidate triangles (k, NEAREST), mask (k, NEAREST),
+        soft-minimum distance (k,) m, side (k,)), the side the committed one where it
+        holds."""
         from scipy.spatial import cKDTree
 
         K = NEAREST
-        out = []
-        for g in self.groups:
+        for gi, g in enumerate(self.groups):
             tri = self.triangles[g.masters]
             P = x[tri]
             tree = cKDTree(P.mean(axis=1))
@@ -366,17 +428,11 @@ class PenaltyContact:
             # activation on the same soft-minimum overlap the energy uses (continuity)
             dmin = dk[:, 0]
             dsoft = dmin - eps * np.log(np.sum(np.exp(-(dk - dmin[:, None]) / eps), axis=1))
-            gap0 = g.clearance + sigma[starts] * dsoft
-            active = (gap0 > 0) & (gap0 < 2.0 * g.clearance)
-            if not np.any(active):
-                continue
-            out.append((slave[starts][active], cand_t[active], mask[active], gap0[active],
-                        np.full(active.sum(), g.clearance), sigma[starts][active]))
-        if not out:
-            e = np.zeros(0, np.int64)
-            return (e, np.zeros((0, K), np.int64), np.zeros((0, K)), np.zeros(0),
-                    np.zeros(0), np.zeros(0))
-        return tuple(np.concatenate(v) for v in zip(*out, strict=True))
+            first = slave[starts]
+            kept = self._sides[gi, first]
+            side = np.where((kept != 0) & (dsoft > SIDE_ZONE * g.clearance), kept,
+                            sigma[starts]).astype(float)
+            yield gi, first, cand_t, mask, dsoft, side
 
     def _evaluate(self, x, which, pairs=None):
         import jax.numpy as jnp

@@ -400,6 +400,13 @@ class GripperModel:
             f = f + self._vertex_selector @ self.contact.forces(self.shell.deformed_points(d))
         return f
 
+    def commit(self, u_free) -> None:
+        """An accepted state of a path: the contact keeps the sides its slaves have here
+        (:meth:`shellgrip.shell.contact.PenaltyContact.commit`); nothing without
+        contact."""
+        if self.contact is not None:
+            self.contact.commit(self.points(u_free))
+
     def contact_state(self, u_free) -> dict:
         """Contact summary at ``u_free``: ``pairs``, ``max_overlap_m``, ``force_N``
         (zeros without contact), and ``energy_J``."""
