@@ -283,15 +283,18 @@ class PenaltyContact:
     gripper overlaps 0.02 mm, 2 % of the film thickness.
 
     The side of a slave is read from the geometry (vertex normals of the master,
-    interpolated at the closest point) only where nothing better is known.  Near a fold
-    or crease of the master two equally near triangles can give opposite sides to a
-    vertex that is a clearance away from both: read afresh at each evaluation, its overlap
-    then jumps from 0 to 2 c between two Newton iterates (docs/deflation.md, session 14).
-    A path-following solver therefore calls :meth:`commit` at each accepted state: every
-    slave within 3 clearances keeps the side it had there for the next states, until it
-    comes within :data:`SIDE_ZONE` clearances of the master surface (where a real
-    crossing happens) or leaves the 3 clearances.  Without commits (static solves,
-    the tests of single states) every side is read from the geometry.
+    interpolated at the closest point) only where nothing better is known.  Beyond an open
+    edge of the master surface (the shell's, at the joint) the closest point is on the
+    edge and the offset lies almost in the master's plane, so that side is the sign of a
+    near-zero number: read afresh at each evaluation, it flipped between Newton iterates
+    and the overlap of a vertex a clearance away jumped from 0 to 2 c (docs/deflation.md,
+    session 14).  A path-following solver therefore calls :meth:`commit` at each
+    accepted state, and at its start (which replaces whatever an earlier path left):
+    every slave within 3 clearances keeps the side it had there for the next states,
+    until it comes within :data:`SIDE_ZONE` clearances of the master surface (where a
+    real crossing happens) or leaves the 3 clearances.  These committed sides are the one
+    mutable part of the object.  Without commits (static solves, single states) every
+    side is read from the geometry.
 
     Approximations (named): the soft minimum over the nearest triangles (below),
     node-to-surface only (master
