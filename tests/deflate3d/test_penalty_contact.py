@@ -99,6 +99,9 @@ def test_contact_derivatives_match_finite_differences():
     x += 1e-5 * rng.standard_normal(x.shape)
     g, K, summary = contact.forces_and_stiffness(x)
     assert summary["pairs"] > 10
+    # the summary from the pairs alone: the same energy as the JAX kernel's
+    assert contact.summary(x)["energy_J"] == pytest.approx(contact.energy(x), rel=1e-12)
+    assert {k: v for k, v in contact.summary(x).items() if k != "energy_J"} == summary
     dx = 1e-6 * rng.standard_normal(x.shape)
     eps = 1e-3
     ep, em = contact.energy(x + eps * dx), contact.energy(x - eps * dx)

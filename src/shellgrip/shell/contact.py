@@ -457,6 +457,18 @@ class PenaltyContact:
                 padded(self.smoothing * c, self.smoothing * c[:1][0]))
         return verts, np.asarray(_kernels()[which](*args))[: len(w)], gap0, w
 
+    def summary(self, x: np.ndarray, pairs=None) -> dict:
+        """Contact state at ``x`` (n, 3) from the active pairs alone (``pairs``: those of
+        :meth:`pairs` at ``x``, if at hand): ``pairs`` (active slaves), ``max_overlap_m``,
+        ``force_N`` (the total normal force, sum of k A g) and ``energy_J`` (sum of
+        k A g^2 / 2, the energy of :meth:`energy` without its kernel call)."""
+        slave, _, _, gap0, _, _ = self.pairs(x) if pairs is None else pairs
+        w = self.stiffness * self.area[slave]
+        return {"pairs": int(len(gap0)),
+                "max_overlap_m": float(gap0.max()) if len(gap0) else 0.0,
+                "force_N": float(np.sum(w * gap0)),
+                "energy_J": float(np.sum(0.5 * w * gap0 ** 2))}
+
     def energy(self, x: np.ndarray) -> float:
         """Contact energy (J) at deformed positions ``x`` (n, 3)."""
         _, e, _, _ = self._evaluate(x, 0)
@@ -487,10 +499,9 @@ class PenaltyContact:
 
         n3 = 3 * len(x)
         pairs = self.pairs(x)  # once for the gradient and the Hessian
-        verts, g, gap0, w = self._evaluate(x, 1, pairs)
-        summary = {"pairs": int(len(gap0)),
-                   "max_overlap_m": float(gap0.max()) if len(gap0) else 0.0,
-                   "force_N": float(np.sum(w * gap0))}
+        verts, g, _, _ = self._evaluate(x, 1, pairs)
+        summary = self.summary(x, pairs)
+        del summary["energy_J"]
         if g is None:
             empty = sp.csr_matrix((n3, n3))
             kp = (lambda: empty) if psd == "deferred" else empty

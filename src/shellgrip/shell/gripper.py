@@ -412,9 +412,7 @@ class GripperModel:
         (zeros without contact), and ``energy_J``."""
         if self.contact is None:
             return {"pairs": 0, "max_overlap_m": 0.0, "force_N": 0.0, "energy_J": 0.0}
-        x = self.points(u_free)
-        _, _, summary = self.contact.forces_and_stiffness(x)
-        return {**summary, "energy_J": self.contact.energy(x)}
+        return self.contact.summary(self.points(u_free))
 
     def strain_energy(self, u_free) -> float:
         return self.shell.strain_energy(self.full(u_free))
