@@ -6,7 +6,7 @@ import pytest
 
 
 def trial_toml(out="trial.csv", reference_trial=None, speedup=6.0, steps=None, extra="",
-               simulate_extra="", safety=""):
+               simulate_extra="", safety="", pump=""):
     steps = steps or """
         [[step]]
         action = "deflate"
@@ -36,6 +36,7 @@ def trial_toml(out="trial.csv", reference_trial=None, speedup=6.0, steps=None, e
         diameter = "26.7mm"
         syringe_volume = "150mL"
         poll = "0.1s"
+        {pump}
 
         [sensor]
         rate = "200Hz"

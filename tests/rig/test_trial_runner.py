@@ -33,12 +33,17 @@ def reference_and_trial(tmp_path_factory):
     from .conftest import trial_toml
 
     ref_toml = d / "ref.toml"
-    # speedup 4: every ms of wall-clock jitter of the simulators is 4 ms of trial time
-    ref_toml.write_text(trial_toml(out="ref.csv", speedup=4.0))
+    # speedup 4: every ms of wall-clock jitter of the simulators is 4 ms of trial time.
+    # The simulators share this process and its CPU: on an overloaded machine a reply
+    # once took over the real pump's 1 s (the trial stopped with "no prompt"), so these
+    # runs allow 5 s; tests/rig/test_faults.py checks that a silent pump times out.
+    slow = 'timeout = "5s"'
+    ref_toml.write_text(trial_toml(out="ref.csv", speedup=4.0, pump=slow))
     r1, ref = _run_cli(ref_toml, "--simulate", "--reference")
     assert r1.exit_code == 0, r1.output
     obj_toml = d / "obj.toml"
-    obj_toml.write_text(trial_toml(out="obj.csv", reference_trial="ref.csv", speedup=4.0))
+    obj_toml.write_text(trial_toml(out="obj.csv", reference_trial="ref.csv", speedup=4.0,
+                                   pump=slow))
     r2, res = _run_cli(obj_toml, "--simulate")
     assert r2.exit_code == 0, r2.output
     return d, ref, res
