@@ -276,7 +276,7 @@ def test_a_committed_side_holds_beyond_an_open_edge():
     # session 14: a film vertex beyond the open rim of the shell surface (the joint) has its
     # closest point on the rim edge, and the offset from it lies almost in the master's
     # plane: the geometric side is the sign of a near-zero product.  Read afresh, the
-    # overlap of a vertex 0.95 c from the edge jumped from 0.05 c to 1.95 c when it moved
+    # overlap of a vertex 0.95 c from the edge jumps from 0.05 c to 1.95 c when it moves
     # 0.2 c across the plane; the committed side keeps it at 0.05 c.
     c = 1e-3
     contact = _open_edge_patch(c)
