@@ -26,8 +26,16 @@
    ran as 512 + 512);
    columns: elements computed including the padding, time, time per computed element,
    largest difference.
+5. The penalty contact's gradient and tangent (``PenaltyContact.forces_and_stiffness``,
+   with the deferred positive part called too, best of 5) with the film laid on the
+   shell: every film vertex moved radially to 0.7-1.0 clearances from the hemisphere's
+   mid-surface, as late in a stroke (a constructed state, no solve).  Each active
+   slave's kernel row cut to the smallest of ``shellgrip.shell.contact.WIDTHS`` that
+   holds its candidates (session 15) against every row at the full NEAREST width (the
+   code before); columns: active slaves, slaves per width, the two times, largest
+   difference of the tangents.
 
-Prints four tables; times are wall seconds on the machine it runs on.
+Prints five tables; times are wall seconds on the machine it runs on.
 """
 
 from __future__ import annotations
@@ -68,13 +76,35 @@ def _computed(model) -> int:
     return sum(len(el) for chunks in model.shell._group_chunks for el, _, _ in chunks)
 
 
+def _film_on_shell(m, rng):
+    """Deformed points (n, 3) of gripper model ``m`` with every film vertex moved onto the
+    hemisphere's inside, 0.7 to 1.0 clearances from its mid-surface (overlaps 0 to 0.3 c)."""
+    d = m.design
+    x = np.array(m.mesh.points)
+    shell_v = np.unique(m.mesh.triangles[m.part == 0])
+    film_v = np.setdiff1d(np.unique(m.mesh.triangles[m.part == 1]), shell_v)
+    r = np.hypot(x[film_v, 0], x[film_v, 1])
+    on_sphere = np.column_stack([x[film_v, :2], np.sqrt(np.maximum(d.R ** 2 - r ** 2, 0))])
+    on_sphere /= np.linalg.norm(on_sphere, axis=1, keepdims=True)
+    c = 0.5 * (d.h + d.t)
+    x[film_v] = on_sphere * (d.R - c * (0.7 + 0.3 * rng.random(len(film_v))))[:, None]
+    return x
+
+
+def _contact(c, x):
+    out = c.forces_and_stiffness(x, psd="deferred")
+    out[3]()
+    return out[1]
+
+
 def main(levels):
+    import shellgrip.shell.contact as contact
     import shellgrip.shell.gripper as gripper
     from shellgrip.design import GripperDesign
     from shellgrip.shell.gripper import GripperMesh, gripper_model
     from shellgrip.solvers.linear import factorize, single_threaded_blas
 
-    lu_rows, int_rows, psd_rows, chunk_rows = [], [], [], []
+    lu_rows, int_rows, psd_rows, chunk_rows, contact_rows = [], [], [], [], []
     with single_threaded_blas():
         for n in levels:
             m = gripper_model(GripperDesign(), GripperMesh.from_level(n))
@@ -128,6 +158,23 @@ def main(levels):
             chunk_rows.append((n, m.mesh.n_triangles, _computed(m_old), t_pow, _computed(m),
                                t_now, diff))
 
+            x = _film_on_shell(m, np.random.default_rng(1))
+            mask = m.contact.pairs(x)[2]
+            count = mask.sum(axis=1)
+            widths = np.asarray(contact.WIDTHS)[np.searchsorted(contact.WIDTHS, count)]
+            per_width = ", ".join(f"{w}: {int(np.sum(widths == w))}" for w in contact.WIDTHS)
+            K_cut = _contact(m.contact, x)
+            t_cut = best(5, _contact, m.contact, x)
+            now_widths = contact.WIDTHS
+            contact.WIDTHS = (contact.NEAREST,)
+            try:
+                K_full = _contact(m.contact, x)
+                t_full = best(5, _contact, m.contact, x)
+            finally:
+                contact.WIDTHS = now_widths
+            diff = abs(K_cut - K_full).max() / abs(K_full).max()
+            contact_rows.append((n, len(count), per_width, t_full, t_cut, diff))
+
     print("| N | free DOFs | Keff nnz | splu default pivoting: fill | time (s) | residual "
           "| factorize: fill | time (s) | residual |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -150,6 +197,12 @@ def main(levels):
     for r in chunk_rows:
         print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {1e3 * r[3] / r[2]:.3f} | {r[4]} | "
               f"{r[5]:.4f} | {1e3 * r[5] / r[4]:.3f} | {r[6]:.1e} |")
+    print("\n| N | active slaves | slaves per width | full width (s) | cut rows (s) | speed-up "
+          "| difference / max |K| |")
+    print("|---|---|---|---|---|---|---|")
+    for r in contact_rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {r[4]:.4f} | {r[3] / r[4]:.1f} | "
+              f"{r[5]:.1e} |")
 
 
 if __name__ == "__main__":

@@ -206,6 +206,63 @@ def test_the_closing_joint_corner_is_caught_by_the_first_shell_row():
             assert got[v] == pytest.approx(0.5 * c, abs=0.1 * c), (h, t, n, v)
 
 
+def _full_width(contact, x):
+    """Gradient and dense Hessian of the contact energy with every slave's kernel row at
+    the full NEAREST width (the evaluation before the rows were cut to WIDTHS)."""
+    from shellgrip.shell.contact import _kernels
+
+    slave, cand, mask, _, c, sigma = contact.pairs(x)
+    verts = np.column_stack([slave, contact.triangles[cand].reshape(len(slave), -1)])
+    args = (x[verts].reshape(len(slave), -1), mask, contact.stiffness * contact.area[slave],
+            c, sigma, contact.smoothing * c)
+    g, H = (np.asarray(_kernels()[k](*args)) for k in (1, 2))
+    dofs = (3 * verts[:, :, None] + np.arange(3)).reshape(len(slave), -1)
+    n3 = 3 * len(x)
+    grad = np.bincount(dofs.ravel(), g.ravel(), minlength=n3)
+    K = np.zeros((n3, n3))
+    for d, h in zip(dofs, H, strict=True):
+        np.add.at(K, (d[:, None], d[None, :]), h)  # padding repeats the nearest's vertices
+    return grad, K, mask.sum(axis=1)
+
+
+def test_kernel_rows_cut_to_their_candidates_change_nothing():
+    # slaves with 3-6 candidates (film against plate), one with 8 (at a fan's vertex) and
+    # one with 1 (under a face): the widths 2, 6 and NEAREST all in use, each equal to the
+    # full-width evaluation
+    from shellgrip.shell.contact import NEAREST, WIDTHS
+
+    model, contact, _, c = _setup()
+    rng = np.random.default_rng(5)
+    x = np.array(model.mesh.points)
+    lower = x[:, 2] < 1e-9
+    x[lower, 2] += G0 - c + 0.3 * c * rng.random(lower.sum())
+    x += 1e-5 * rng.standard_normal(x.shape)
+    n, cf = 8, 1e-3
+    ang = 2 * np.pi * np.arange(n) / n
+    fan_x = np.vstack([[0.0, 0.0, 0.0], np.c_[0.01 * np.cos(ang), 0.01 * np.sin(ang),
+                                              np.zeros(n)], [1e-5, 0.0, -0.9 * cf]])
+    fan = PenaltyContact((ContactGroup(np.array([n + 1]), np.arange(n), cf, "fan"),), 1e6,
+                         np.full(n + 2, 1e-6), fan_x.copy(),
+                         np.array([[0, 1 + k, 1 + (k + 1) % n] for k in range(n)]), 0.0)
+    # and a slave under the middle of one of two large triangles: one candidate
+    tri_x = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.05, 0.0], [0.05, 0.05, 0.0],
+                      [0.01, 0.01, -0.9 * cf]])
+    face = PenaltyContact((ContactGroup(np.array([4]), np.arange(2), cf, "face"),), 1e6,
+                          np.full(5, 1e-6), tri_x.copy(), np.array([[0, 1, 2], [1, 3, 2]]),
+                          0.0)
+    counts = []
+    for con, pts in ((contact, x), (fan, fan_x), (face, tri_x)):
+        g_ref, K_ref, count = _full_width(con, pts)
+        counts.extend(count)
+        g, K, _ = con.forces_and_stiffness(pts)
+        scale = np.abs(K_ref).max()
+        np.testing.assert_allclose(g, g_ref, rtol=1e-12, atol=1e-14 * np.abs(g_ref).max())
+        np.testing.assert_allclose(K.toarray(), K_ref, rtol=1e-12, atol=1e-14 * scale)
+        assert con.energy(pts) == pytest.approx(con.summary(pts)["energy_J"], rel=1e-12)
+    used = {WIDTHS[int(np.searchsorted(WIDTHS, k))] for k in counts}
+    assert used == {2, 6, NEAREST}
+
+
 def test_soft_minimum_takes_every_equally_near_triangle():
     # a slave just inside the clearance below the centre of a flat fan of 8 triangles:
     # all 8 are at the same distance (the shared vertex), so the soft minimum is

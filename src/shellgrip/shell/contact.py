@@ -166,6 +166,12 @@ NEAREST = 12
 #: choice changed between Newton iterates and the force kinked; a thin design stopped at
 #: dt_min on the residual floor this left.
 WINDOW = 20.0
+#: the candidate widths a slave's kernel row is cut to (the smallest holding its real
+#: candidates, :meth:`PenaltyContact._evaluate`): one compiled shape per width and batch
+WIDTHS = (2, 6, NEAREST)
+#: the smallest batch (slaves per kernel call, padded): each (width, batch) pair compiles
+#: once per machine (about 8 s for the three kernels here), so small batches share one
+MIN_BATCH = 32
 #: side memory (:meth:`PenaltyContact.commit`): a slave's committed side is kept while it
 #: stays farther than this many clearances from the master surface; nearer, the side is
 #: read from the geometry again (where a vertex really crosses, the two sides' overlaps
@@ -173,9 +179,15 @@ WINDOW = 20.0
 SIDE_ZONE = 0.25
 
 
+def _vertex_dofs(verts: np.ndarray) -> np.ndarray:
+    """(k, 3 v) global DOFs of the (k, v) vertices of each slave's kernel row."""
+    return (3 * verts[:, :, None] + np.arange(3)).reshape(len(verts), -1)
+
+
 def _pair_energy_kernels():
     """Jitted, slave-vmapped (energy, gradient (3 + 9 K,), Hessian) of one slave's contact
-    with up to K = :data:`NEAREST` nearest master triangles.
+    with K candidate master triangles (K of :data:`WIDTHS`, up to :data:`NEAREST`; each K
+    compiles its own shapes).
 
     Input per slave: ``xs`` (3 + 9 K,) = slave p then the K triangles' vertices, ``mask``
     (K,) 1 for real candidates, weight ``w`` (N/m), clearance ``c`` (m), side ``sigma``
@@ -438,24 +450,43 @@ class PenaltyContact:
             yield gi, first, cand_t, mask, dsoft, side
 
     def _evaluate(self, x, which, pairs=None):
+        """Kernel ``which`` (0 energy, 1 gradient, 2 Hessian) of every active slave at
+        ``x``: a list of (vertices (k, 1 + W), values) per candidate width W of
+        :data:`WIDTHS` (empty when no slave is active).
+
+        A slave's real candidates are the first columns of its row (the soft minimum's
+        window, nearest first), so its row is cut to the smallest width that holds them:
+        the dropped columns are padding, whose exp(-1e3 c / eps) = 0 terms add nothing to
+        the soft minimum and whose vertices get zero derivatives.  A Hessian is
+        (3 + 9 W)^2, so a slave with 2 candidates costs about 1/30 of a full-width one."""
         import jax.numpy as jnp
 
         slave, cand, mask, gap0, c, sigma = self.pairs(x) if pairs is None else pairs
+        out = []
         if len(slave) == 0:
-            return None, None, gap0, np.zeros(0)
-        verts = np.column_stack([slave, self.triangles[cand].reshape(len(slave), -1)])
-        xs = x[verts].reshape(len(slave), -1)
-        w = self.stiffness * self.area[slave]
-        m = 1 << int(np.ceil(np.log2(len(w))))  # padded batches: few compiled shapes
-        pad = m - len(w)
+            return out
+        width = np.asarray(WIDTHS)[np.searchsorted(WIDTHS, mask.sum(axis=1))]
+        for W in WIDTHS:
+            sel = np.flatnonzero(width == W)
+            if sel.size == 0:
+                continue
+            verts = np.column_stack([slave[sel], self.triangles[cand[sel, :W]].reshape(
+                sel.size, -1)])
+            xs = x[verts].reshape(sel.size, -1)
+            w = self.stiffness * self.area[slave[sel]]
+            # padded to a power of two, at least MIN_BATCH: few compiled shapes
+            m = max(MIN_BATCH, 1 << int(np.ceil(np.log2(sel.size))))
+            pad = m - sel.size
 
-        def padded(v, fill):
-            return jnp.asarray(np.concatenate([v, np.repeat(fill[None], pad, 0)]))
+            def padded(v, fill, pad=pad):
+                return jnp.asarray(np.concatenate([v, np.repeat(fill[None], pad, 0)]))
 
-        args = (padded(xs, xs[0]), padded(mask, mask[0]), padded(w, np.zeros(())),
-                padded(c, c[:1][0]), padded(sigma, np.ones(())),
-                padded(self.smoothing * c, self.smoothing * c[:1][0]))
-        return verts, np.asarray(_kernels()[which](*args))[: len(w)], gap0, w
+            cs = c[sel]
+            args = (padded(xs, xs[0]), padded(mask[sel, :W], mask[sel[0], :W]),
+                    padded(w, np.zeros(())), padded(cs, cs[0]), padded(sigma[sel], np.ones(())),
+                    padded(self.smoothing * cs, self.smoothing * cs[0]))
+            out.append((verts, np.asarray(_kernels()[which](*args))[: sel.size]))
+        return out
 
     def summary(self, x: np.ndarray, pairs=None) -> dict:
         """Contact state at ``x`` (n, 3) from the active pairs alone (``pairs``: those of
@@ -471,19 +502,16 @@ class PenaltyContact:
 
     def energy(self, x: np.ndarray) -> float:
         """Contact energy (J) at deformed positions ``x`` (n, 3)."""
-        _, e, _, _ = self._evaluate(x, 0)
-        return 0.0 if e is None else float(np.sum(e))
+        return float(sum(np.sum(e) for _, e in self._evaluate(x, 0)))
 
     def forces(self, x: np.ndarray) -> np.ndarray:
         """Gradient (3 n,) N of the contact energy at ``x`` (n, 3), without the Hessian
         (the first item of :meth:`forces_and_stiffness`)."""
         n3 = 3 * len(x)
-        verts, g, _, _ = self._evaluate(x, 1)
-        if g is None:
-            return np.zeros(n3)
-        nd = verts.shape[1] * 3
-        dofs = (3 * verts[:, :, None] + np.arange(3)).reshape(-1, nd)
-        return np.bincount(dofs.ravel(), g.ravel(), minlength=n3)
+        grad = np.zeros(n3)
+        for verts, g in self._evaluate(x, 1):
+            grad += np.bincount(_vertex_dofs(verts).ravel(), g.ravel(), minlength=n3)
+        return grad
 
     def forces_and_stiffness(self, x: np.ndarray, psd: bool | str = False):
         """(gradient (3 n,) N, Hessian (3 n, 3 n) CSR N/m, summary dict) at ``x`` (n, 3);
@@ -499,25 +527,32 @@ class PenaltyContact:
 
         n3 = 3 * len(x)
         pairs = self.pairs(x)  # once for the gradient and the Hessian
-        verts, g, _, _ = self._evaluate(x, 1, pairs)
         summary = self.summary(x, pairs)
         del summary["energy_J"]
-        if g is None:
+        grads = self._evaluate(x, 1, pairs)
+        if not grads:
             empty = sp.csr_matrix((n3, n3))
             kp = (lambda: empty) if psd == "deferred" else empty
             return (np.zeros(n3), empty, summary) + ((kp,) if psd else ())
-        _, H, _, _ = self._evaluate(x, 2, pairs)
-        nd = verts.shape[1] * 3
-        dofs = (3 * verts[:, :, None] + np.arange(3)).reshape(-1, nd)
-        grad = np.bincount(dofs.ravel(), g.ravel(), minlength=n3)
-        rows = np.repeat(dofs, nd, axis=1).ravel()
-        cols = np.tile(dofs, (1, nd)).ravel()
-        K = sp.csr_matrix((H.ravel(), (rows, cols)), shape=(n3, n3))
+        hessians = self._evaluate(x, 2, pairs)
+        grad = np.zeros(n3)
+        rows, cols, blocks = [], [], []
+        for (verts, g), (_, H) in zip(grads, hessians, strict=True):
+            dofs = _vertex_dofs(verts)
+            nd = dofs.shape[1]
+            grad += np.bincount(dofs.ravel(), g.ravel(), minlength=n3)
+            rows.append(np.repeat(dofs, nd, axis=1).ravel())
+            cols.append(np.tile(dofs, (1, nd)).ravel())
+            blocks.append(H)
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        K = sp.csr_matrix((np.concatenate([H.ravel() for H in blocks]), (rows, cols)),
+                          shape=(n3, n3))
         if not psd:
             return grad, K, summary
 
         def positive_part():
-            return sp.csr_matrix((psd_part(H).ravel(), (rows, cols)), shape=(n3, n3))
+            vals = np.concatenate([psd_part(H).ravel() for H in blocks])
+            return sp.csr_matrix((vals, (rows, cols)), shape=(n3, n3))
 
         return grad, K, summary, (positive_part if psd == "deferred" else positive_part())
 
