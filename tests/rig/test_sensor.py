@@ -135,3 +135,51 @@ def test_reader_counts_garbage_and_drops_without_stopping(clock):
         assert st.dropped <= sim.n_dropped + sim.n_garbage
     finally:
         sim.stop()
+
+
+class _ManualClock:
+    """A clock that moves only when told (a host stall is one long step)."""
+
+    speedup = 1.0
+
+    def __init__(self):
+        self.t = 0.0
+
+    def now(self):
+        return self.t
+
+
+def test_a_pressure_jump_keeps_its_time_across_a_stalled_batch():
+    # the simulator thread stalls for 4.8 s of clock time while the pressure jumps at
+    # 3.0 s: with pressure_along (the twin's path source) the batch's samples jump within
+    # max_step_s of 3.0 s; one evaluation per batch spread the jump back over the gap
+    clock = _ManualClock()
+    calls = []
+
+    def along(times):
+        calls.append(np.array(times))
+        return np.where(np.asarray(times) >= 3.0, 900.0, 100.0)
+
+    cal = SensorCalibration()
+    lo, hi = pressure_to_counts(np.array([100.0, 900.0]), cal)
+    counts = {}
+    for name, source in (("along", dict(pressure_along=along)), ("once", {})):
+        sim = SensorSimulator(lambda: 900.0 if clock.now() >= 3.0 else 100.0, clock,
+                              rate_hz=200, noise_Pa=0.0, offset_Pa=0.0, calibration=cal,
+                              **source)
+        tk = sim.evaluation_times(0.0, 4.8)
+        clock.t = 4.8  # the stall: the next loop runs 4.8 s of clock time later
+        pk = sim._pressures(tk)
+        lines = sim._batch(0.0, 4.8, np.r_[0.0, tk], np.r_[100.0, pk]).decode().split()
+        t = np.array([int(x.split(",")[0]) for x in lines]) * 1e-6
+        counts[name] = np.array([int(x.split(",")[2]) for x in lines])
+        assert len(t) == 961  # every 5 ms sample of the 4.8 s
+        clock.t = 0.0
+    c = counts["along"]
+    assert np.all(c[t < 3.0 - 0.05] == lo) and np.all(c[t >= 3.0] == hi)
+    # one evaluation for the whole gap: the rise starts at its beginning
+    c = counts["once"]
+    assert lo < c[np.searchsorted(t, 1.0)] < hi
+    assert len(calls) == 1 and len(calls[0]) == 96  # 4.8 s in 50 ms steps, in time order
+    with pytest.raises(ValueError, match="max_step_s"):
+        SensorSimulator(None, clock, max_step_s=0.0)

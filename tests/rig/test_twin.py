@@ -189,3 +189,35 @@ def test_from_design_reads_the_solver_result(monkeypatch):
     assert seen == {"to": 0.8, "check_bifurcation": False}
     assert np.allclose(pv.dV, -stored.dVbar * d.cavity_volume)
     assert pv.source == "shellgrip.analysis.deflate"
+
+
+def test_update_along_keeps_the_snap_at_its_time_across_a_long_step(pv):
+    # the plunger withdraws at a constant rate; the twin is stepped to 12 s in one call
+    # (a stalled simulator thread) through times 50 ms apart: its buckling event falls
+    # within 50 ms of the one found with 1 ms steps, and the suction at each time is the
+    # fine run's
+    class Clock:
+        t = 0.0
+
+        def now(self):
+            return self.t
+
+    q = 2.5 * ML  # per s of clock time
+    fine = DigitalTwin(pv, V_syringe0=100 * ML, V_tubes=5 * ML)
+    t_fine = np.arange(0.0, 12.0, 0.001)
+    p_fine = np.array([fine.update(t, q * t) for t in t_fine])
+    (t_ref,) = [e.t for e in fine.events if e.kind == "buckling"]
+    assert 1.0 < t_ref < 11.0
+
+    clock = Clock()
+    tw = DigitalTwin(pv, V_syringe0=100 * ML, V_tubes=5 * ML, plunger=lambda: q * clock.t,
+                     clock=clock)
+    tw.update_along(np.array([0.0]))
+    clock.t = 12.0
+    times = np.arange(1, 241) * 0.05
+    p = tw.update_along(times)
+    (t_along,) = [e.t for e in tw.events if e.kind == "buckling"]
+    assert abs(t_along - t_ref) <= 0.05
+    k = np.rint(times[:-1] / 0.001).astype(int)  # the fine run's same times
+    far = np.abs(times[:-1] - t_ref) > 0.05  # away from the snap itself
+    assert np.allclose(p[:-1][far], p_fine[k][far], rtol=1e-6, atol=1e-6)

@@ -11,9 +11,13 @@ corrupted line on a real cable), ``drop_prob`` loses a sample silently, and
 :meth:`SensorSimulator.emit_garbage` injects a burst of garbage bytes.
 
 Timing: samples are produced in batches on the simulator's clock (which may run faster
-than real time); the pressure source is evaluated once per batch and linearly
+than real time).  A plain ``pressure_source`` is evaluated once per batch and linearly
 interpolated in between (batches are ~3 ms of wall time, so this matters only for
-features shorter than that).
+features shorter than that -- or when the host stalls the thread: then a jump in the
+pressure is spread back over the whole gap).  A ``pressure_along`` source (the digital
+twin's :meth:`~shellgrip.rig.twin.DigitalTwin.update_along`) is evaluated at least every
+``max_step_s`` of clock time across the batch, so a jump stays within that of its time
+whatever the host does.
 """
 
 from __future__ import annotations
@@ -44,15 +48,24 @@ class SensorSimulator(DeviceServer):
         boot_s: seconds (of wall time) between connection and the header, like a reset.
         micros_start: the value of ``micros()`` at the clock's zero (to test wrap-around).
         seed: random seed.
+        pressure_along: callable ``(times) -> p`` (ascending times up to now, s) advancing
+            the pressure source through those times, or None (``pressure_source`` once
+            per batch).
+        max_step_s: the longest clock interval between two ``pressure_along`` times (s).
     """
 
     def __init__(self, pressure_source=None, clock=None, rate_hz: float = 200.0,
                  noise_Pa: float = 2.0, offset_Pa: float = 15.0,
                  calibration: SensorCalibration = SensorCalibration(),
                  garbage_prob: float = 0.0, drop_prob: float = 0.0, boot_s: float = 0.0,
-                 micros_start: int = 0, seed: int = 0, port: int = 0, host: str = "127.0.0.1"):
+                 micros_start: int = 0, seed: int = 0, port: int = 0, host: str = "127.0.0.1",
+                 pressure_along=None, max_step_s: float = 0.05):
         super().__init__(port, host)
+        if not max_step_s > 0:
+            raise ValueError(f"max_step_s must be > 0 s, got {max_step_s!r}")
         self.pressure_source = pressure_source or (lambda: 0.0)
+        self.pressure_along = pressure_along
+        self.max_step_s = float(max_step_s)
         self.clock = clock or WallClock()
         self.rate_hz = float(rate_hz)
         self.noise_Pa = float(noise_Pa)
@@ -84,7 +97,7 @@ class SensorSimulator(DeviceServer):
         conn.sendall(self.header())
         streaming = False
         t_next = self.clock.now()
-        t_prev, p_prev = self.clock.now(), float(self.pressure_source())
+        t_prev, p_prev = t_next, self._pressures(np.array([t_next]))[0]
         while not self.stopping.is_set():
             try:
                 cmds = conn.recv(64)
@@ -104,26 +117,43 @@ class SensorSimulator(DeviceServer):
                     self.rate_hz = 100.0 * int(c)
                     conn.sendall(self.header())
             now = self.clock.now()
-            p_now = float(self.pressure_source())
+            tk = self.evaluation_times(t_prev, now)
+            pk = self._pressures(tk)
             if streaming:
-                conn.sendall(self._batch(t_next, now, t_prev, p_prev, p_now))
+                conn.sendall(self._batch(t_next, now, np.r_[t_prev, tk], np.r_[p_prev, pk]))
                 period = 1.0 / self.rate_hz
                 n = int(np.floor((now - t_next) / period)) + 1 if now >= t_next else 0
                 t_next += n * period
-            self.emitted.append((now, p_now))
+            if tk.size:
+                t_prev, p_prev = float(tk[-1]), float(pk[-1])
+                self.emitted.append((t_prev, p_prev))
             if len(self.emitted) > 100000:
                 del self.emitted[:50000]
-            t_prev, p_prev = now, p_now
 
-    def _batch(self, t_next, now, t_prev, p_prev, p_now) -> bytes:
+    def evaluation_times(self, t_prev: float, now: float) -> np.ndarray:
+        """Clock times after ``t_prev`` up to ``now`` where the pressure is evaluated:
+        just ``now`` for a plain ``pressure_source``; with ``pressure_along`` equal steps of
+        at most ``max_step_s`` ending at ``now``."""
+        if now <= t_prev:
+            return np.zeros(0)
+        if self.pressure_along is None:
+            return np.array([now])
+        n = max(1, int(np.ceil((now - t_prev) / self.max_step_s - 1e-9)))
+        return t_prev + (now - t_prev) * np.arange(1, n + 1) / n
+
+    def _pressures(self, times: np.ndarray) -> np.ndarray:
+        if self.pressure_along is not None:
+            return np.asarray(self.pressure_along(times), dtype=float)
+        return np.full(times.shape, float(self.pressure_source()))
+
+    def _batch(self, t_next, now, t_known, p_known) -> bytes:
+        """The samples due from ``t_next`` up to ``now``, their pressures interpolated
+        linearly between the evaluated (``t_known``, ``p_known``), ascending."""
         period = 1.0 / self.rate_hz
         if now < t_next:
             return b""
         ts = t_next + period * np.arange(int(np.floor((now - t_next) / period)) + 1)
-        if now > t_prev:
-            p = p_prev + (p_now - p_prev) * np.clip((ts - t_prev) / (now - t_prev), 0, 1)
-        else:
-            p = np.full(ts.shape, p_now)
+        p = np.interp(ts, t_known, p_known)
         p = p + self.offset_Pa + self.noise_Pa * self.rng.standard_normal(ts.shape)
         counts = pressure_to_counts(p, self.calibration)
         out = []

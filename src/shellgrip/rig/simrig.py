@@ -6,10 +6,12 @@ and a :class:`~shellgrip.rig.sensor_sim.SensorSimulator` on ephemeral ports of 1
 and returns, in :attr:`SimulatedRig.config`, the trial configuration with the pump and
 sensor ports pointing at them, so the trial runner uses the real drivers unchanged.
 
-Coupling: the sensor simulator's pressure is :meth:`DigitalTwin.update_now`, which reads
-the pump model's plunger travel and the arm's TCP height at the current clock time; the
-pump model stalls on the twin's last pressure.  (The pump reads a cached pressure rather
-than calling the twin, so the two simulator threads never wait on each other's locks.)
+Coupling: the sensor simulator's pressure is :meth:`DigitalTwin.update_along`, which reads
+the pump model's plunger travel and the arm's TCP height at the current clock time and
+steps the twin to it in clock steps of at most 50 ms (so a snap keeps its time when the
+host stalls the simulator thread); the pump model stalls on the twin's last pressure.
+(The pump reads a cached pressure rather than calling the twin, so the two simulator
+threads never wait on each other's locks.)
 
 The cavity P-V curve comes from ``[simulate].curve`` (CSV ``dVbar,P_Pa``), or from the
 axisymmetric solver with ``use_solver = true``, or else the ILLUSTRATIVE cubic of
@@ -87,6 +89,7 @@ class SimulatedRig:
                                 cfg.sensor.gripper_port)
         self.pump_server = PumpSimulator(self.pump_model, port=pump_port)
         self.sensor_server = SensorSimulator(self.twin.update_now, self.clock,
+                                             pressure_along=self.twin.update_along,
                                              rate_hz=cfg.sensor.rate_hz, noise_Pa=s.noise_Pa,
                                              offset_Pa=s.offset_Pa, calibration=cal,
                                              garbage_prob=s.garbage_prob,

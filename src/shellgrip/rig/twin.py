@@ -328,6 +328,7 @@ class DigitalTwin:
         self.buckled = False
         self.extrapolated = False
         self.events: list[TwinEvent] = []
+        self._inputs: tuple | None = None  # (t, s, z) of the last update_along
         self.history: list[tuple[float, float, float, float, float]] = []  # t,s,dVc,p,x
         self.last_p = self.p
         self._s_peak = 0.0  # the largest stroke so far: below it the syringe is inflating
@@ -447,6 +448,32 @@ class DigitalTwin:
         s = self.plunger() if self.plunger is not None else 0.0
         z = self.arm_z() if self.arm_z is not None else None
         return self.update(t, s, z)
+
+    def update_along(self, times) -> np.ndarray:
+        """Advance through ``times`` (s, ascending, after the previous call's last time and
+        at most the clock's time), with the plunger stroke and the TCP height taken now
+        and interpolated linearly in time from the previous call's; returns the suction
+        (Pa) at each time.  The sensor simulator's pressure source.
+
+        Interpolating the inputs (continuous in time) and evaluating the twin at each time
+        keeps a snap -- a jump of the pressure -- at its time, where one evaluation per
+        call with the pressure interpolated in between spreads it back over the whole
+        interval: after a host stall of 0.6 s (4.8 s at speedup 8) the simulated sensor
+        showed a buckling drop starting 4.8 s early."""
+        times = np.asarray(times, dtype=float)
+        t1 = self.clock.now() if self.clock is not None else float(times[-1])
+        s1 = self.plunger() if self.plunger is not None else 0.0
+        z1 = self.arm_z() if self.arm_z is not None else None
+        t0, s0, z0 = self._inputs if self._inputs is not None else (t1, s1, z1)
+        out = np.empty(times.shape)
+        for k, t in enumerate(times):
+            f = 1.0 if t1 <= t0 else min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+            z = None if z1 is None else (z1 if z0 is None else z0 + f * (z1 - z0))
+            out[k] = self.update(float(t), s0 + f * (s1 - s0), z)
+            last = (float(t), s0 + f * (s1 - s0), z)
+        if times.size:
+            self._inputs = last
+        return out
 
     def absolute_pressure(self) -> float:
         return self.p_atm - self.p
