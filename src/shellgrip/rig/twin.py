@@ -458,8 +458,10 @@ class DigitalTwin:
         Interpolating the inputs (continuous in time) and evaluating the twin at each time
         keeps a snap -- a jump of the pressure -- at its time, where one evaluation per
         call with the pressure interpolated in between spreads it back over the whole
-        interval: after a host stall of 0.6 s (4.8 s at speedup 8) the simulated sensor
-        showed a buckling drop starting 4.8 s early."""
+        interval: after a host stall of 0.8 s of wall time (4.8 s of trial time at
+        speedup 6) the simulated sensor's buckling drop would start 4.8 s early -- the
+        mechanism that fits a trial test that once found the buckling 4.8 s before the
+        ground truth on a loaded machine."""
         times = np.asarray(times, dtype=float)
         t1 = self.clock.now() if self.clock is not None else float(times[-1])
         s1 = self.plunger() if self.plunger is not None else 0.0
