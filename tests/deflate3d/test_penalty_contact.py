@@ -226,9 +226,9 @@ def _full_width(contact, x):
 
 
 def test_kernel_rows_cut_to_their_candidates_change_nothing():
-    # slaves with 3-6 candidates (film against plate), one with 8 (at a fan's vertex) and
-    # one with 1 (under a face): the widths 2, 6 and NEAREST all in use, each equal to the
-    # full-width evaluation
+    # slaves with 4-6 candidates (film against plate), 3 and 8 (at a fan's vertex) and 1
+    # (under a face): every width of WIDTHS in use, each equal to the full-width
+    # evaluation
     from shellgrip.shell.contact import NEAREST, WIDTHS
 
     model, contact, _, c = _setup()
@@ -237,13 +237,16 @@ def test_kernel_rows_cut_to_their_candidates_change_nothing():
     lower = x[:, 2] < 1e-9
     x[lower, 2] += G0 - c + 0.3 * c * rng.random(lower.sum())
     x += 1e-5 * rng.standard_normal(x.shape)
-    n, cf = 8, 1e-3
-    ang = 2 * np.pi * np.arange(n) / n
-    fan_x = np.vstack([[0.0, 0.0, 0.0], np.c_[0.01 * np.cos(ang), 0.01 * np.sin(ang),
-                                              np.zeros(n)], [1e-5, 0.0, -0.9 * cf]])
-    fan = PenaltyContact((ContactGroup(np.array([n + 1]), np.arange(n), cf, "fan"),), 1e6,
-                         np.full(n + 2, 1e-6), fan_x.copy(),
-                         np.array([[0, 1 + k, 1 + (k + 1) % n] for k in range(n)]), 0.0)
+    cf = 1e-3
+
+    def fan(n):  # a slave under the centre of a flat fan of n triangles: n candidates
+        ang = 2 * np.pi * np.arange(n) / n
+        pts = np.vstack([[0.0, 0.0, 0.0], np.c_[0.01 * np.cos(ang), 0.01 * np.sin(ang),
+                                                np.zeros(n)], [1e-5, 0.0, -0.9 * cf]])
+        tri = np.array([[0, 1 + k, 1 + (k + 1) % n] for k in range(n)])
+        return PenaltyContact((ContactGroup(np.array([n + 1]), np.arange(n), cf, "fan"),),
+                              1e6, np.full(n + 2, 1e-6), pts.copy(), tri, 0.0), pts
+
     # and a slave under the middle of one of two large triangles: one candidate
     tri_x = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.05, 0.0], [0.05, 0.05, 0.0],
                       [0.01, 0.01, -0.9 * cf]])
@@ -251,7 +254,7 @@ def test_kernel_rows_cut_to_their_candidates_change_nothing():
                           np.full(5, 1e-6), tri_x.copy(), np.array([[0, 1, 2], [1, 3, 2]]),
                           0.0)
     counts = []
-    for con, pts in ((contact, x), (fan, fan_x), (face, tri_x)):
+    for con, pts in ((contact, x), fan(3), fan(8), (face, tri_x)):
         g_ref, K_ref, count = _full_width(con, pts)
         counts.extend(count)
         g, K, _ = con.forces_and_stiffness(pts)
@@ -260,7 +263,7 @@ def test_kernel_rows_cut_to_their_candidates_change_nothing():
         np.testing.assert_allclose(K.toarray(), K_ref, rtol=1e-12, atol=1e-14 * scale)
         assert con.energy(pts) == pytest.approx(con.summary(pts)["energy_J"], rel=1e-12)
     used = {WIDTHS[int(np.searchsorted(WIDTHS, k))] for k in counts}
-    assert used == {2, 6, NEAREST}
+    assert used == set(WIDTHS) and max(WIDTHS) == NEAREST
 
 
 def test_soft_minimum_takes_every_equally_near_triangle():

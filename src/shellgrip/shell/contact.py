@@ -168,7 +168,7 @@ NEAREST = 12
 WINDOW = 20.0
 #: the candidate widths a slave's kernel row is cut to (the smallest holding its real
 #: candidates, :meth:`PenaltyContact._evaluate`): one compiled shape per width and batch
-WIDTHS = (2, 6, NEAREST)
+WIDTHS = (2, 3, 6, NEAREST)
 #: the smallest batch (slaves per kernel call, padded): each (width, batch) pair compiles
 #: once per machine (about 8 s for the three kernels here), so small batches share one
 MIN_BATCH = 32
