@@ -217,6 +217,42 @@ def test_a_run_that_stopped_with_its_cavity_closed_is_classified_on_its_stroke()
     assert m["regime"] == 1
 
 
+def test_a_run_interrupted_in_contact_resumes_with_its_contact_sides(tmp_path):
+    """The same as the resume test above, but killed after the film has touched the shell
+    (a very coarse mesh and dt_max 0.2 s, so the stroke to -0.5 takes 64 increments and
+    contact starts at the 57th): the checkpoint holds committed sides, and the resumed
+    curve is the uninterrupted one through the contact.  (Here every committed side is
+    also the geometric one -- with the restore disabled the curve is the same -- so this
+    shows the resume through contact, not that restoring the sides changes a curve.)"""
+    opt = Deflate3DOptions(to=0.5, period=20.0 * 0.5 / 0.84, dt_max=0.2,
+                           mesh=GripperMesh(8, 2, 2), imperfection=0.01, snapshot_dv=0.25)
+    ref = deflate3d(GripperDesign(), opt, progress=False)
+    touched = np.flatnonzero(ref.contact_gap <= 0)
+    assert ref.stopped is None and touched.size and touched[0] < ref.increments - 4
+
+    class Kill(Exception):
+        pass
+
+    seen = []
+
+    def killer(line):
+        seen.append(line)
+        if len(seen) == touched[0] + 2:
+            raise Kill
+
+    out = tmp_path / "run"
+    with pytest.raises(Kill):
+        deflate3d(GripperDesign(), opt, out=out, progress=killer, checkpoint_every=0.0)
+    with np.load(out / "checkpoint.npz") as z:
+        sides = z["state_contact_sides"]
+        assert int(z["state_step"]) >= touched[0]  # a state in contact
+    assert np.count_nonzero(sides) > 0  # slaves within 3 c keep their sides
+    res = deflate3d(GripperDesign(), opt, out=out, progress=False, resume=True)
+    assert res.stopped is None and res.increments == ref.increments
+    np.testing.assert_allclose(res.P, ref.P, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(res.contact_gap, ref.contact_gap, rtol=0, atol=1e-12)
+
+
 def test_cli_entry_rejects_bad_options_before_computing():
     from shellgrip.analysis.deflate3d import run_cli
 
