@@ -463,18 +463,21 @@ class DigitalTwin:
         mechanism that fits a trial test that once found the buckling 4.8 s before the
         ground truth on a loaded machine."""
         times = np.asarray(times, dtype=float)
-        t1 = self.clock.now() if self.clock is not None else float(times[-1])
-        s1 = self.plunger() if self.plunger is not None else 0.0
-        z1 = self.arm_z() if self.arm_z is not None else None
-        t0, s0, z0 = self._inputs if self._inputs is not None else (t1, s1, z1)
         out = np.empty(times.shape)
-        for k, t in enumerate(times):
-            f = 1.0 if t1 <= t0 else min(max((t - t0) / (t1 - t0), 0.0), 1.0)
-            z = None if z1 is None else (z1 if z0 is None else z0 + f * (z1 - z0))
-            out[k] = self.update(float(t), s0 + f * (s1 - s0), z)
-            last = (float(t), s0 + f * (s1 - s0), z)
-        if times.size:
-            self._inputs = last
+        # one caller at a time, in time order (a second sensor client -- a reconnect while
+        # the old connection's thread still runs -- is clipped to the last time)
+        with self._lock:
+            t1 = self.clock.now() if self.clock is not None else float(times[-1])
+            s1 = self.plunger() if self.plunger is not None else 0.0
+            z1 = self.arm_z() if self.arm_z is not None else None
+            t0, s0, z0 = self._inputs if self._inputs is not None else (t1, s1, z1)
+            for k, t in enumerate(times):
+                t = max(float(t), t0)
+                f = 1.0 if t1 <= t0 else min((t - t0) / (t1 - t0), 1.0)
+                s = s0 + f * (s1 - s0)
+                z = None if z1 is None else (z1 if z0 is None else z0 + f * (z1 - z0))
+                out[k] = self.update(t, s, z)
+                self._inputs = (t, s, z)
         return out
 
     def absolute_pressure(self) -> float:
