@@ -207,7 +207,10 @@ def test_update_along_keeps_the_snap_at_its_time_across_a_long_step(pv):
     t_fine = np.arange(0.0, 12.0, 0.001)
     p_fine = np.array([fine.update(t, q * t) for t in t_fine])
     (t_ref,) = [e.t for e in fine.events if e.kind == "buckling"]
-    assert 1.0 < t_ref < 11.0
+    # Boyle at the limit point (x_b, p_b): p_atm V0 = (p_atm - p_b) (V0 + s_b - x_b)
+    xb, pb = pv.limit_point
+    s_b = P_ATM * fine.V0_sys / (P_ATM - pb) - fine.V0_sys + xb
+    assert t_ref == pytest.approx(s_b / q, abs=0.002)
 
     clock = Clock()
     tw = DigitalTwin(pv, V_syringe0=100 * ML, V_tubes=5 * ML, plunger=lambda: q * clock.t,
