@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from shellgrip.rig.clock import SimClock
+from shellgrip.rig.clock import ManualClock, SimClock
 from shellgrip.rig.sensor import (
     LineParser,
     PressureSensor,
@@ -137,23 +137,11 @@ def test_reader_counts_garbage_and_drops_without_stopping(clock):
         sim.stop()
 
 
-class _ManualClock:
-    """A clock that moves only when told (a host stall is one long step)."""
-
-    speedup = 1.0
-
-    def __init__(self):
-        self.t = 0.0
-
-    def now(self):
-        return self.t
-
-
 def test_a_pressure_jump_keeps_its_time_across_a_stalled_batch():
     # the simulator thread stalls for 4.8 s of clock time while the pressure jumps at
     # 3.0 s: with pressure_along (the twin's path source) the batch's samples jump within
     # max_step_s of 3.0 s; one evaluation per batch spread the jump back over the gap
-    clock = _ManualClock()
+    clock = ManualClock()
     calls = []
 
     def along(times):

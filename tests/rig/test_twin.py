@@ -9,6 +9,7 @@ directly, the fixture's own formula, the SPEC section 7 correction).
 import numpy as np
 import pytest
 
+from shellgrip.rig.clock import ManualClock
 from shellgrip.rig.compressibility import P_ATM, cavity_volume_change
 from shellgrip.rig.twin import CavityPV, DigitalTwin, GraspObject, illustrative_buckling_curve
 
@@ -196,12 +197,6 @@ def test_update_along_keeps_the_snap_at_its_time_across_a_long_step(pv):
     # (a stalled simulator thread) through times 50 ms apart: its buckling event falls
     # within 50 ms of the one found with 1 ms steps, and the suction at each time is the
     # fine run's
-    class Clock:
-        t = 0.0
-
-        def now(self):
-            return self.t
-
     q = 2.5 * ML  # per s of clock time
     fine = DigitalTwin(pv, V_syringe0=100 * ML, V_tubes=5 * ML)
     t_fine = np.arange(0.0, 12.0, 0.001)
@@ -212,7 +207,7 @@ def test_update_along_keeps_the_snap_at_its_time_across_a_long_step(pv):
     s_b = P_ATM * fine.V0_sys / (P_ATM - pb) - fine.V0_sys + xb
     assert t_ref == pytest.approx(s_b / q, abs=0.002)
 
-    clock = Clock()
+    clock = ManualClock()
     tw = DigitalTwin(pv, V_syringe0=100 * ML, V_tubes=5 * ML, plunger=lambda: q * clock.t,
                      clock=clock)
     tw.update_along(np.array([0.0]))

@@ -5,6 +5,7 @@ frames line up.  :class:`WallClock` is real time; :class:`SimClock` runs ``speed
 faster than real time, for rehearsing a trial (and testing it) in a fraction of its
 duration: the simulators advance their state with the same ``SimClock``, so a 48 s trial
 at speedup 8 takes 6 s of wall time while every device sees 48 s pass.
+:class:`ManualClock` moves only when told, for deterministic tests.
 """
 
 from __future__ import annotations
@@ -46,3 +47,21 @@ class SimClock:
         """Sleep ``dt`` simulated seconds."""
         if dt > 0:
             time.sleep(dt / self.speedup)
+
+
+class ManualClock:
+    """Time that moves only when told (s): ``t`` is set directly, and ``sleep`` advances
+    it.  For deterministic tests of code that reads a clock: a host stall is one long
+    step of ``t``."""
+
+    speedup = 1.0
+
+    def __init__(self, t: float = 0.0):
+        self.t = float(t)
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, dt: float) -> None:
+        if dt > 0:
+            self.t += dt
