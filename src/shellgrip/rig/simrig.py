@@ -88,7 +88,7 @@ class SimulatedRig:
         cal = SensorCalibration(cfg.sensor.supply_V, cfg.sensor.adc_ref_V,
                                 cfg.sensor.gripper_port)
         self.pump_server = PumpSimulator(self.pump_model, port=pump_port)
-        self.sensor_server = SensorSimulator(self.twin.update_now, self.clock,
+        self.sensor_server = SensorSimulator(None, self.clock,
                                              pressure_along=self.twin.update_along,
                                              rate_hz=cfg.sensor.rate_hz, noise_Pa=s.noise_Pa,
                                              offset_Pa=s.offset_Pa, calibration=cal,

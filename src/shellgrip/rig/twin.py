@@ -444,10 +444,15 @@ class DigitalTwin:
     def update_now(self) -> float:
         """Advance to the clock's time using the plunger and arm callables; returns the
         suction (Pa).  This is the sensor simulator's pressure source."""
-        t = self.clock.now() if self.clock is not None else 0.0
+        return self.update(*self._inputs_now(0.0))
+
+    def _inputs_now(self, t_default: float) -> tuple:
+        """(t, s, z) now: the clock's time (``t_default`` without a clock), the plunger
+        stroke (0 without a plunger) and the TCP height (None without an arm)."""
+        t = self.clock.now() if self.clock is not None else t_default
         s = self.plunger() if self.plunger is not None else 0.0
         z = self.arm_z() if self.arm_z is not None else None
-        return self.update(t, s, z)
+        return t, s, z
 
     def update_along(self, times) -> np.ndarray:
         """Advance through ``times`` (s, ascending, after the previous call's last time and
@@ -467,9 +472,7 @@ class DigitalTwin:
         # one caller at a time, in time order (a second sensor client -- a reconnect while
         # the old connection's thread still runs -- is clipped to the last time)
         with self._lock:
-            t1 = self.clock.now() if self.clock is not None else float(times[-1])
-            s1 = self.plunger() if self.plunger is not None else 0.0
-            z1 = self.arm_z() if self.arm_z is not None else None
+            t1, s1, z1 = self._inputs_now(float(times[-1]) if times.size else 0.0)
             t0, s0, z0 = self._inputs if self._inputs is not None else (t1, s1, z1)
             for k, t in enumerate(times):
                 t = max(float(t), t0)

@@ -184,6 +184,15 @@ def _vertex_dofs(verts: np.ndarray) -> np.ndarray:
     return (3 * verts[:, :, None] + np.arange(3)).reshape(len(verts), -1)
 
 
+def _gradient(parts, n3: int) -> np.ndarray:
+    """(n3,) sum of the per-width kernel gradients ``parts`` of :meth:`PenaltyContact._evaluate`
+    over the global DOFs."""
+    grad = np.zeros(n3)
+    for verts, g in parts:
+        grad += np.bincount(_vertex_dofs(verts).ravel(), g.ravel(), minlength=n3)
+    return grad
+
+
 def _pair_energy_kernels():
     """Jitted, slave-vmapped (energy, gradient (3 + 9 K,), Hessian) of one slave's contact
     with K candidate master triangles (K of :data:`WIDTHS`, up to :data:`NEAREST`; each K
@@ -507,11 +516,7 @@ class PenaltyContact:
     def forces(self, x: np.ndarray) -> np.ndarray:
         """Gradient (3 n,) N of the contact energy at ``x`` (n, 3), without the Hessian
         (the first item of :meth:`forces_and_stiffness`)."""
-        n3 = 3 * len(x)
-        grad = np.zeros(n3)
-        for verts, g in self._evaluate(x, 1):
-            grad += np.bincount(_vertex_dofs(verts).ravel(), g.ravel(), minlength=n3)
-        return grad
+        return _gradient(self._evaluate(x, 1), 3 * len(x))
 
     def forces_and_stiffness(self, x: np.ndarray, psd: bool | str = False):
         """(gradient (3 n,) N, Hessian (3 n, 3 n) CSR N/m, summary dict) at ``x`` (n, 3);
@@ -534,13 +539,11 @@ class PenaltyContact:
             empty = sp.csr_matrix((n3, n3))
             kp = (lambda: empty) if psd == "deferred" else empty
             return (np.zeros(n3), empty, summary) + ((kp,) if psd else ())
-        hessians = self._evaluate(x, 2, pairs)
-        grad = np.zeros(n3)
+        grad = _gradient(grads, n3)
         rows, cols, blocks = [], [], []
-        for (verts, g), (_, H) in zip(grads, hessians, strict=True):
+        for verts, H in self._evaluate(x, 2, pairs):
             dofs = _vertex_dofs(verts)
             nd = dofs.shape[1]
-            grad += np.bincount(dofs.ravel(), g.ravel(), minlength=n3)
             rows.append(np.repeat(dofs, nd, axis=1).ravel())
             cols.append(np.tile(dofs, (1, nd)).ravel())
             blocks.append(H)
