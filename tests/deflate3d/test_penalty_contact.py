@@ -394,3 +394,43 @@ def test_a_real_crossing_takes_the_geometric_side_and_leaving_forgets_it():
         contact.restore_sides(np.zeros((2, 5)))
     contact.restore_sides(np.array([[0, 0, 0, 0, 1]]))
     assert contact.sides[0, 4] == 1
+
+
+def test_neighbour_lists_change_no_pair(monkeypatch):
+    # the film lifted in 40 steps from rest to a cap inside the shell (contact growing),
+    # with jitter on every vertex: at every state the pairs from the reused neighbour
+    # lists equal those of a fresh contact (which builds its lists at that state), array
+    # for array; the lists are both reused and rebuilt along the way
+    import dataclasses
+    import math
+
+    import shellgrip.shell.contact as contact_module
+    from shellgrip.mesh import gripper_mesh
+
+    R, h, t = 0.025, 1.3e-3, 1.2e-3
+    mesh, part = gripper_mesh(R, math.pi / 2, 16, 4, 4)
+    contact = contact_module.gripper_contact(mesh, part, h, t, stiffness=1e7)
+    x0 = np.array(mesh.points)
+    film = np.setdiff1d(np.unique(mesh.triangles[part == 1]), mesh.node_sets["equator"])
+    cap = x0.copy()
+    r = np.hypot(x0[film, 0], x0[film, 1])
+    cap[film, 2] = np.sqrt(np.maximum(R**2 - r**2, 0.0)) - 0.3 * (h + t)
+    builds = []
+    search = contact_module.near_triangles
+    monkeypatch.setattr(contact_module, "near_triangles",
+                        lambda *a: builds.append(1) or search(*a))
+    rng = np.random.default_rng(7)
+    steps, rebuilt, active = 80, 0, 0
+    for s in np.linspace(0.0, 1.0, steps + 1):
+        x = x0 + s * (cap - x0) + 0.01 * (h + t) * rng.standard_normal(x0.shape)
+        n0 = len(builds)
+        got = contact.pairs(x)
+        rebuilt += len(builds) - n0
+        want = dataclasses.replace(contact).pairs(x)
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+        active = max(active, len(got[0]))
+    assert active > 10
+    # 3 groups: each list is rebuilt when any vertex has moved SKIN / 2 clearances
+    # (0.6 mm) since; the film rises 0.3 mm per step here
+    assert 3 < rebuilt < 3 * (steps + 1) / 2

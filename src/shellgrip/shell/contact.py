@@ -177,6 +177,12 @@ MIN_BATCH = 32
 #: read from the geometry again (where a vertex really crosses, the two sides' overlaps
 #: c - d and c + d meet at d = 0, and differ by 2 SIDE_ZONE c at the zone's edge)
 SIDE_ZONE = 0.25
+#: the neighbour lists' skin, in clearances: a group's (slave, triangle) candidates are
+#: every pair within 3 + SKIN clearances of each other when its list is built, and the
+#: list serves while no vertex has moved more than SKIN / 2 clearances since (a
+#: point-triangle distance then changes by at most SKIN clearances, so no pair within 3
+#: clearances is missed: the Verlet list of molecular dynamics)
+SKIN = 1.0
 
 
 def _vertex_dofs(verts: np.ndarray) -> np.ndarray:
@@ -338,6 +344,7 @@ class PenaltyContact:
     smoothing: float = 0.02
     _ref_centroids: np.ndarray = field(init=False, repr=False)
     _sides: np.ndarray = field(init=False, repr=False)
+    _lists: list = field(init=False, repr=False)
 
     def __post_init__(self):
         if not (math.isfinite(self.stiffness) and self.stiffness > 0):
@@ -346,6 +353,7 @@ class PenaltyContact:
                            self.reference[self.triangles].mean(axis=1))
         object.__setattr__(self, "_sides",
                            np.zeros((len(self.groups), len(self.reference)), np.int8))
+        object.__setattr__(self, "_lists", [None] * len(self.groups))
 
     @property
     def sides(self) -> np.ndarray:
@@ -395,30 +403,12 @@ class PenaltyContact:
         index, slave (k,), candidate triangles (k, NEAREST), mask (k, NEAREST),
         soft-minimum distance (k,) m, side (k,)), the side the committed one where it
         holds."""
-        from scipy.spatial import cKDTree
-
         K = NEAREST
         for gi, g in enumerate(self.groups):
-            tri = self.triangles[g.masters]
-            P = x[tri]
-            tree = cKDTree(P.mean(axis=1))
-            # every triangle with a point within 3 clearances (the ``near`` test below)
-            si, ci = near_triangles(tree, x[g.slaves], 3.0 * g.clearance + _vertex_reach(P))
-            if si.size == 0:
-                continue
-            slave = g.slaves[si]
-            mt = g.masters[ci]
-            excl = self.exclusion if g.exclusion is None else g.exclusion
-            X = self.reference[slave]
-            if g.exclusion_to == "surface":
-                T = self.triangles[mt]
-                to = _point_triangle(X, *(self.reference[T[:, k]] for k in range(3)))
-            else:
-                to = self._ref_centroids[mt]
-            far = np.linalg.norm(X - to, axis=1) > excl
-            slave, mt = slave[far], mt[far]
+            slave, mt = self._candidates(gi, x)
             if slave.size == 0:
                 continue
+            tri = self.triangles[g.masters]
             a, b, c = (x[self.triangles[mt, k]] for k in range(3))
             q = _point_triangle(x[slave], a, b, c)
             d = np.linalg.norm(x[slave] - q, axis=1)
@@ -457,6 +447,44 @@ class PenaltyContact:
             side = np.where((kept != 0) & (dsoft > SIDE_ZONE * g.clearance), kept,
                             sigma[starts]).astype(float)
             yield gi, first, cand_t, mask, dsoft, side
+
+    def _candidates(self, gi: int, x: np.ndarray):
+        """(slave (k,), master triangle (k,)) of group ``gi`` that can be within 3
+        clearances at ``x``: its neighbour list, rebuilt when a vertex has moved more than
+        :data:`SKIN` / 2 clearances since the last build.
+
+        A build takes every triangle with a point within 3 + SKIN clearances of a slave
+        (a k-d tree over the deformed centroids, :func:`near_triangles`, then the exact
+        distance), without the pairs the reference-distance exclusion leaves out."""
+        from scipy.spatial import cKDTree
+
+        g = self.groups[gi]
+        skin = SKIN * g.clearance
+        built = self._lists[gi]
+        if built is not None:
+            moved = np.sqrt(np.max(np.sum((x - built[0]) ** 2, axis=1)))
+            if moved <= 0.5 * skin:  # False for NaN: rebuilt
+                return built[1], built[2]
+        reach = 3.0 * g.clearance + skin
+        P = x[self.triangles[g.masters]]
+        tree = cKDTree(P.mean(axis=1))
+        si, ci = near_triangles(tree, x[g.slaves], reach + _vertex_reach(P))
+        slave, mt = g.slaves[si], g.masters[ci]
+        excl = self.exclusion if g.exclusion is None else g.exclusion
+        X = self.reference[slave]
+        if g.exclusion_to == "surface":
+            T = self.triangles[mt]
+            to = _point_triangle(X, *(self.reference[T[:, k]] for k in range(3)))
+        else:
+            to = self._ref_centroids[mt]
+        far = np.linalg.norm(X - to, axis=1) > excl
+        slave, mt = slave[far], mt[far]
+        if slave.size:
+            q = _point_triangle(x[slave], *(x[self.triangles[mt, k]] for k in range(3)))
+            keep = np.linalg.norm(x[slave] - q, axis=1) < reach
+            slave, mt = slave[keep], mt[keep]
+        self._lists[gi] = (np.array(x, float), slave, mt)
+        return slave, mt
 
     def _evaluate(self, x, which, pairs=None):
         """Kernel ``which`` (0 energy, 1 gradient, 2 Hessian) of every active slave at
