@@ -88,6 +88,14 @@ def test_volume_derivatives_on_free_dofs(model):
     # edge-angle DOFs do not move the surface
     n3 = 3 * model.mesh.n_points
     assert np.all(dV[model.shell.free >= n3] == 0)
+    # the planned assembly equals the full Hessian restricted by the selector
+    from shellgrip.shell.cavity import volume_hessian
+
+    S = model._vertex_selector
+    H_ref = (S @ volume_hessian(model.points(u), model.mesh.triangles) @ S.T).toarray()
+    assert np.abs(H_ref).max() > 0
+    np.testing.assert_allclose(H.toarray(), H_ref, rtol=0, atol=1e-15 * np.abs(H_ref).max())
+    assert (H - H.T).count_nonzero() == 0 and H.has_sorted_indices
 
 
 def test_damping_stiffness_is_the_positive_part_of_the_tangent(model):
@@ -127,3 +135,14 @@ def test_damping_stiffness_is_the_positive_part_of_the_tangent(model):
     np.testing.assert_array_equal(kd().toarray(), Kd.toarray())
     with pytest.raises(ValueError, match="damping"):
         model.internal(u, damping="psd")
+
+
+def test_psd_part_of_a_large_batch_on_two_threads_is_the_per_matrix_result():
+    from shellgrip.shell.model import PSD_SPLIT, _psd_part, psd_part
+
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((PSD_SPLIT + 3, 9, 9))
+    H = A + np.swapaxes(A, 1, 2)
+    P = psd_part(H)
+    np.testing.assert_array_equal(P, np.stack([_psd_part(h) for h in H]))
+    assert np.linalg.eigvalsh(P).min() > -1e-12 and np.linalg.eigvalsh(H).min() < -1.0

@@ -496,8 +496,6 @@ class PenaltyContact:
         the dropped columns are padding, whose exp(-1e3 c / eps) = 0 terms add nothing to
         the soft minimum and whose vertices get zero derivatives.  A Hessian is
         (3 + 9 W)^2, so a slave with 2 candidates costs about 1/30 of a full-width one."""
-        import jax.numpy as jnp
-
         slave, cand, mask, gap0, c, sigma = self.pairs(x) if pairs is None else pairs
         out = []
         if len(slave) == 0:
@@ -516,7 +514,7 @@ class PenaltyContact:
             pad = m - sel.size
 
             def padded(v, fill, pad=pad):
-                return jnp.asarray(np.concatenate([v, np.repeat(fill[None], pad, 0)]))
+                return np.concatenate([v, np.repeat(fill[None], pad, 0)])
 
             cs = c[sel]
             args = (padded(xs, xs[0]), padded(mask[sel, :W], mask[sel[0], :W]),

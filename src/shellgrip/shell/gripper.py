@@ -215,13 +215,13 @@ class CompositeShellModel(ShellModel):
         return out
 
     def _per_group(self, d, which: int, shape):
-        import jax.numpy as jnp
-
         q = self._element_q(d)
         out = np.empty((self.mesh.n_triangles,) + shape)
         for (_, idx), ker, chunks in zip(self.groups, self._group_kernels,
                                             self._group_chunks, strict=True):
-            parts = [np.asarray(ker[which](jnp.asarray(q[el]), ref))[:count]
+            # NumPy arguments go to the compiled kernel directly (jnp.asarray first costs
+            # about 70 us a call)
+            parts = [np.asarray(ker[which](q[el], ref))[:count]
                      for el, count, ref in chunks]
             out[idx] = np.concatenate(parts)
         return out
@@ -339,14 +339,54 @@ class GripperModel:
 
     def volume_derivatives(self, u_free):
         """(V (m^3), dV/du (n_free,) (m^2), d2V/du2 (n_free, n_free) CSR (m))."""
-        from shellgrip.shell.cavity import enclosed_volume, volume_gradient, volume_hessian
+        from shellgrip.shell.cavity import enclosed_volume, volume_gradient
 
         x = self.points(u_free)
         tri = self.mesh.triangles
         S = self._vertex_selector
-        H = volume_hessian(x, tri)
         return (enclosed_volume(x, tri), S @ volume_gradient(x, tri),
-                (S @ H @ S.T).tocsr())
+                self._free_volume_hessian(x))
+
+    @cached_property
+    def _volume_hessian_plan(self):
+        """d2V/dx2 (:func:`shellgrip.shell.cavity.volume_hessian`) is linear in the
+        positions: entry e of its free-DOF restriction adds ``coef[e] * x.ravel()[src[e]]``
+        at CSR slot ``slot[e]`` of a fixed pattern (indices, indptr)."""
+        tri = self.mesh.triangles
+        n3 = 3 * self.mesh.n_points
+        free = self.shell.free
+        rows_f = np.flatnonzero(free < n3)
+        where = np.full(n3, -1)
+        where[free[rows_f]] = rows_f
+        # [w]_x: (row, column, component of w, sign)
+        skew = ((0, 1, 2, -1.0), (0, 2, 1, 1.0), (1, 0, 2, 1.0), (1, 2, 0, -1.0),
+                (2, 0, 1, -1.0), (2, 1, 0, 1.0))
+        r, c, src, coef = [], [], [], []
+        for i in range(3):
+            j, k = (i + 1) % 3, (i + 2) % 3
+            # d2V / dx_i dx_j = -[x_k]_x / 6 ; d2V / dx_i dx_k = +[x_j]_x / 6
+            for other, vertex, sign in ((j, k, -1.0), (k, j, 1.0)):
+                for a, b, comp, sg in skew:
+                    r.append(3 * tri[:, i] + a)
+                    c.append(3 * tri[:, other] + b)
+                    src.append(3 * tri[:, vertex] + comp)
+                    coef.append(np.full(len(tri), sign * sg / 6.0))
+        r, c = where[np.concatenate(r)], where[np.concatenate(c)]
+        src, coef = np.concatenate(src), np.concatenate(coef)
+        keep = (r >= 0) & (c >= 0)
+        nf = len(free)
+        key = r[keep] * nf + c[keep]
+        uniq, slot = np.unique(key, return_inverse=True)
+        indptr = np.searchsorted(uniq // nf, np.arange(nf + 1))
+        return src[keep], coef[keep], slot, (uniq % nf).astype(np.int32), indptr, nf
+
+    def _free_volume_hessian(self, x) -> sp.csr_matrix:
+        """d2V/du2 on the free DOFs at positions ``x`` (n, 3): ``S H S^T`` of the full
+        Hessian, from :attr:`_volume_hessian_plan` (one bincount instead of a COO
+        assembly and two sparse products per call)."""
+        src, coef, slot, indices, indptr, nf = self._volume_hessian_plan
+        data = np.bincount(slot, coef * np.ravel(x)[src], minlength=len(indices))
+        return sp.csr_matrix((data, indices, indptr), shape=(nf, nf))
 
     def internal(self, u_free, damping: bool | str = False):
         """(f_int (n_free,), K (n_free, n_free) CSR) of the shell at the free DOFs, with

@@ -9,6 +9,8 @@ sparsity pattern computed once.
 
 from __future__ import annotations
 
+import functools
+import os
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -28,12 +30,38 @@ def psd_part(H: np.ndarray) -> np.ndarray:
     eigenvalues set to zero (V max(w, 0) V^T).  Assembled from element matrices it gives a
     positive semi-definite global matrix: a stiffness-proportional damping built on it
     always dissipates, where one built on an indefinite tangent (compressive initial
-    stress after buckling) does negative work on the unstable directions."""
+    stress after buckling) does negative work on the unstable directions.
+
+    A batch of at least :data:`PSD_SPLIT` matrices is split in two halves computed on two
+    threads (NumPy's LAPACK loops release the GIL): each matrix's result is the same."""
+    H = np.asarray(H)
+    if H.ndim == 3 and len(H) >= PSD_SPLIT and (os.cpu_count() or 1) > 1:
+        half = len(H) // 2
+        return np.concatenate(list(_pool(os.getpid()).map(_psd_part,
+                                                           (H[:half], H[half:]))))
+    return _psd_part(H)
+
+
+#: the smallest batch :func:`psd_part` splits over two threads (612 matrices of 21 x 21,
+#: the default N = 32 gripper's elements: 30 -> 18 ms)
+PSD_SPLIT = 128
+
+
+def _psd_part(H):
     H = 0.5 * (H + np.swapaxes(H, -1, -2))
     w, V = np.linalg.eigh(H)
     # (V * w+) @ V^T: a batched matmul, 6x faster than the equivalent three-operand einsum
     # (benchmarks/bench_dynamics_kernels.py)
     return (V * np.maximum(w, 0.0)[..., None, :]) @ np.swapaxes(V, -1, -2)
+
+
+@functools.lru_cache(maxsize=1)
+def _pool(pid: int):
+    """The two-thread pool of this process (keyed by ``pid``: a forked child, which has
+    none of its parent's threads, makes its own)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    return ThreadPoolExecutor(2, thread_name_prefix="shellgrip-psd")
 
 
 def chunk_plan(m: int) -> list[tuple[int, int]]:
@@ -292,11 +320,9 @@ class ShellModel:
         return out
 
     def _run(self, kernel, q):
-        import jax.numpy as jnp
-
         parts = []
         for _, count, idx, ref in self._chunks:
-            parts.append(np.asarray(kernel(jnp.asarray(q[idx]), ref))[:count])
+            parts.append(np.asarray(kernel(q[idx], ref))[:count])
         return np.concatenate(parts)
 
     def strain_energy(self, d) -> float:
