@@ -32,17 +32,21 @@ OUT = Path(__file__).resolve().parent / "out" / "deflate3d"
 
 
 def _run(hbar=0.052, tbar=0.048, level=16, amp=0.01, method="dynamic", to=0.84, tag=None,
-         newton="full", dt_max=None, stall_check=0):
+         newton=None, dt_max=None, stall_check=0):
+    """One deflation; every option not given is the CLI's default (``newton`` included:
+    modified Newton since session 12; until session 16 this helper ran full Newton)."""
     from shellgrip.analysis.deflate3d import Deflate3DOptions, deflate3d
     from shellgrip.design import GripperDesign
     from shellgrip.shell.gripper import GripperMesh
 
     d = GripperDesign.from_normalized(hbar, tbar)
+    default_newton = Deflate3DOptions().newton
+    newton = newton or default_newton
     extra = ({} if dt_max is None else {"dt_max": dt_max}) | {"stall_check": stall_check}
     opt = Deflate3DOptions(to=to, method=method, mesh=GripperMesh.from_level(level),
                            imperfection=amp, newton=newton, **extra)
     tag = tag or (f"h{hbar:.3f}_t{tbar:.3f}_N{level}_a{amp:g}_{method}"
-                  + ("" if newton == "full" else f"_{newton}")
+                  + ("" if newton == default_newton else f"_{newton}")
                   + ("" if dt_max is None else f"_dt{dt_max:g}")
                   + ("" if not stall_check else f"_stall{stall_check}"))
     return deflate3d(d, opt, out=OUT / tag, progress=False)
@@ -72,8 +76,9 @@ def _print(rows, keys):
 
 def timing(levels):
     rows = [_row(_run(level=n)) for n in levels]
-    _print(rows, ["n_circ", "free_dofs", "increments", "elapsed_s", "assembly_s", "volume_s",
-                  "linear_solve_and_other_s", "imperfection_setup_s", "output_s"])
+    _print(rows, ["n_circ", "free_dofs", "increments", "regime", "M_DC", "M_CF", "elapsed_s",
+                  "assembly_s", "force_s", "volume_s", "energy_s", "linear_solve_and_other_s",
+                  "imperfection_setup_s", "output_s"])
     if len(rows) >= 2:
         x = np.log([r["free_dofs"] for r in rows])
         y = np.log([r["elapsed_s"] for r in rows])

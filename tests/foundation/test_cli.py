@@ -62,3 +62,14 @@ def test_demo_foundation_steps(tmp_path):
     assert d["ok"], d
     assert (tmp_path / "summary.json").exists()
     assert d["steps"]["compressibility"]["max_deviation_after_correction_Pa"] < 1e-6
+
+
+def test_python_dash_m_runs_the_same_cli():
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "shellgrip", "theory", "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["rows"][0]["hbar"] == 0.052
