@@ -245,9 +245,14 @@ def _pair_energy_kernels():
         g = c + sigma * d
         return 0.5 * w * g ** 2
 
+    from shellgrip.kernelcache import shared_kernel
+
     grad = jax.grad(energy)
-    return (jax.jit(jax.vmap(energy)), jax.jit(jax.vmap(grad)),
-            jax.jit(jax.vmap(jax.hessian(energy))))
+    fns = (jax.jit(jax.vmap(energy)), jax.jit(jax.vmap(grad)),
+           jax.jit(jax.vmap(jax.hessian(energy))))
+    # traced once per machine (shellgrip.kernelcache); each width K is its own program
+    return tuple(shared_kernel(f"contact-{kind}", "pair", f)
+                 for kind, f in zip(("energy", "grad", "hess"), fns, strict=True))
 
 
 _KERNELS = None

@@ -212,9 +212,13 @@ def make_batched(material, n_thickness: int = 3, third_form: bool = False):
         lam = w_k(k, ref)
         return J.T @ w_kk(k, ref) @ J + k_qq_lam(q, lam, ref["slot"])
 
+    from shellgrip.kernelcache import shared_kernel
+
+    key = f"{type(unit).__qualname__}|{unit!r}|n={n_thickness}|third={third_form}"
+
     # the modulus multiplies outside the compiled code, so it is not baked into it
     def scaled(f):
-        jf = jax.jit(jax.vmap(f))
+        jf = shared_kernel(f"shell-{f.__name__}", key, jax.jit(jax.vmap(f)))
 
         def run(*args):
             return scale * jf(*args)

@@ -79,7 +79,7 @@ def make_gripper_density(material, n_thickness: int = 3):
     return density
 
 
-def batched_kernels(density, scale: float = 1.0):
+def batched_kernels(density, scale: float = 1.0, key: str | None = None):
     """Jitted, element-vmapped (energy, gradient, Hessian) of ``scale * density(k(q), ref)``
     for (m, 21) element vectors and the batched ``ref``.
 
@@ -89,17 +89,26 @@ def batched_kernels(density, scale: float = 1.0):
     suggested 4-7 times faster; side by side on the free dome
     (``benchmarks/bench_shell.py --kernels``, session 8) the two take the same time
     within this machine's noise (1.0-1.2x), so no speed-up is claimed.
+
+    With ``key`` (what fixes the traced program besides the source: the material, the
+    thickness rule, ``scale``) the kernels are :class:`shellgrip.kernelcache.BatchedKernel`
+    (traced once per machine); without it, plain jitted functions.
     """
     import jax
 
+    from shellgrip.kernelcache import shared_kernel
     from shellgrip.shell.element import forms_vector
 
     def flat(q, ref):
         return scale * density(forms_vector(q, ref["slot"]), ref)
 
     grad = jax.grad(flat)
-    return (jax.jit(jax.vmap(flat)), jax.jit(jax.vmap(grad)),
-            jax.jit(jax.vmap(jax.jacfwd(grad))))
+    fns = (jax.jit(jax.vmap(flat)), jax.jit(jax.vmap(grad)),
+           jax.jit(jax.vmap(jax.jacfwd(grad))))
+    if key is None:
+        return fns
+    return tuple(shared_kernel(f"gripper-{kind}", key, f)
+                 for kind, f in zip(("energy", "grad", "hess"), fns, strict=True))
 
 
 #: batch sizes (elements per kernel call) the gripper's material groups may use: powers
@@ -178,7 +187,11 @@ class CompositeShellModel(ShellModel):
         ker = []
         for k, _ in self.groups:
             unit, scale = unit_modulus(self.materials[k])
-            ker.append(batched_kernels(make_gripper_density(unit, self.n_thickness), scale))
+            # the traced program is fixed by the material, the thickness rule and the
+            # modulus factor baked into it (shellgrip.kernelcache)
+            key = f"{type(unit).__qualname__}|{unit!r}|n={self.n_thickness}|scale={scale!r}"
+            ker.append(batched_kernels(make_gripper_density(unit, self.n_thickness), scale,
+                                       key))
         return ker
 
     @cached_property
