@@ -4,7 +4,7 @@ Every process that builds a shell or contact kernel used to trace it again: Pyth
 ``jacfwd(grad(energy))`` of the element through JAX's tracer for every batch shape, about
 a second per kernel (9.4 s tracing + 2.3 s lowering in the default N = 32 deflation,
 session 16; XLA's compilation itself is served by the persistent compilation cache of
-:func:`shellgrip.shell.model.enable_compilation_cache`).  :class:`BatchedKernel` traces a
+:func:`shellgrip.jaxconfig.enable_compilation_cache`).  :class:`BatchedKernel` traces a
 kernel once with a *symbolic* leading (batch) dimension (``jax.export``), stores the
 serialized export in ``<cache>/exported/``, and later processes deserialize it instead of
 tracing; each batch size then only compiles (from the persistent cache).
@@ -29,13 +29,12 @@ from pathlib import Path
 
 
 def cache_folder() -> Path | None:
-    """``$SHELLGRIP_JAX_CACHE/exported`` (default ``~/.cache/shellgrip/jax/exported``), or
-    None when the cache is off."""
-    where = os.environ.get("SHELLGRIP_JAX_CACHE", "")
-    if where.lower() in ("off", "0", "none"):
-        return None
-    root = Path(where) if where else Path.home() / ".cache" / "shellgrip" / "jax"
-    return root / "exported"
+    """``exported/`` under :func:`shellgrip.jaxconfig.cache_root`, or None when the cache
+    is off."""
+    from shellgrip.jaxconfig import cache_root
+
+    root = cache_root()
+    return None if root is None else root / "exported"
 
 
 @functools.lru_cache(maxsize=1)

@@ -10,31 +10,14 @@ solver entry points (never at import time).
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
-
-_cache_done = False
 
 
 def enable_compile_cache() -> None:
-    """Enable JAX's persistent compilation cache once (idempotent)."""
-    global _cache_done
-    if _cache_done:
-        return
-    _cache_done = True
-    where = os.environ.get("SHELLGRIP_JAX_CACHE", str(Path.home() / ".cache/shellgrip/jax"))
-    if where.lower() in ("off", "0", "none", ""):
-        return
-    import jax
+    """JAX's persistent compilation cache (:func:`shellgrip.jaxconfig.enable_compilation_cache`)."""
+    from shellgrip.jaxconfig import enable_compilation_cache
 
-    try:
-        Path(where).mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", where)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    except (OSError, AttributeError):  # read-only home or an old JAX: just compile
-        pass
+    enable_compilation_cache()
 
 
 def bucket(n: int, minimum: int = 64) -> int:

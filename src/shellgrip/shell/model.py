@@ -83,29 +83,6 @@ def _as_index(nodes) -> np.ndarray:
     return np.unique(np.asarray(nodes, dtype=np.int64).ravel())
 
 
-def enable_compilation_cache() -> None:
-    """Point JAX's persistent compilation cache at ~/.cache/shellgrip/jax (once).
-
-    The shell kernels take seconds to compile; the cache makes that a one-time cost per
-    machine.  Set SHELLGRIP_JAX_CACHE=off to disable, or to a folder to move it.  A cache
-    the user configured already is left alone.
-    """
-    import os
-
-    import jax
-
-    where = os.environ.get("SHELLGRIP_JAX_CACHE", "")
-    if where.lower() == "off" or jax.config.jax_compilation_cache_dir:
-        return
-    folder = where or os.path.join(os.path.expanduser("~"), ".cache", "shellgrip", "jax")
-    try:
-        os.makedirs(folder, exist_ok=True)
-    except OSError:
-        return
-    jax.config.update("jax_compilation_cache_dir", folder)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-
-
 @dataclass(frozen=True, eq=False)
 class Supports:
     """Kinematic supports (all homogeneous).
@@ -148,7 +125,7 @@ class ShellModel:
     third_form: bool = False
 
     def __post_init__(self):
-        from shellgrip.jaxconfig import ensure_x64
+        from shellgrip.jaxconfig import enable_compilation_cache, ensure_x64
 
         ensure_x64()
         enable_compilation_cache()
