@@ -219,3 +219,23 @@ def test_update_along_keeps_the_snap_at_its_time_across_a_long_step(pv):
     k = np.rint(times[:-1] / 0.001).astype(int)  # the fine run's same times
     far = np.abs(times[:-1] - t_ref) > 0.05  # away from the snap itself
     assert np.allclose(p[:-1][far], p_fine[k][far], rtol=1e-6, atol=1e-6)
+
+
+def test_update_along_never_steps_the_twin_back_for_a_late_caller(pv):
+    # two sensor clients (a reconnect while the old connection's thread still runs): the
+    # second asks for times the first has passed; they are taken at the last time, so the
+    # plunger input and the suction stay where they were, and the next call goes on from
+    # there with the inputs interpolated from that time
+    q = 2.5 * ML
+    clock = ManualClock()
+    tw = DigitalTwin(pv, V_syringe0=100 * ML, V_tubes=5 * ML, plunger=lambda: q * clock.t,
+                     clock=clock)
+    tw.update_along(np.array([0.0]))
+    clock.t = 2.0
+    p_new = tw.update_along(np.array([1.0, 2.0]))
+    p_late = tw.update_along(np.array([0.5, 1.5]))  # behind the twin: clipped to 2.0
+    assert np.all(p_late == p_new[-1]) and tw._inputs[0] == 2.0
+    assert tw.s == pytest.approx(q * 2.0, rel=1e-12)
+    clock.t = 3.0
+    p_next = tw.update_along(np.array([2.5, 3.0]))
+    assert tw.s == pytest.approx(q * 3.0, rel=1e-12) and p_next[1] > p_next[0] > p_new[-1]
