@@ -34,8 +34,15 @@
    holds its candidates (session 15) against every row at the full NEAREST width (the
    code before); columns: active slaves, slaves per width, the two times, largest
    difference of the tangents.
+6. The contact's candidate pairs (``PenaltyContact.pairs``, best of 5), at rest and with
+   the film laid on the shell as in 5: every call building its groups' neighbour lists
+   afresh (a k-d tree per group, the exclusion test: the code before session 16) against
+   a call that reuses lists built at a state 0.1 clearances away (``shellgrip.shell.contact.SKIN``);
+   columns: the two times and whether the pairs are identical.
+7. The positive part of the element Hessians whole (eigen-decomposition included,
+   ``psd_part``) on one thread against two (session 16, batches >= ``PSD_SPLIT``).
 
-Prints five tables; times are wall seconds on the machine it runs on.
+Prints seven tables; times are wall seconds on the machine it runs on.
 """
 
 from __future__ import annotations
@@ -91,6 +98,12 @@ def _film_on_shell(m, rng):
     return x
 
 
+def _unit_rows(rng, shape):
+    """Random unit vectors, one per row."""
+    v = rng.standard_normal(shape)
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
 def _contact(c, x):
     out = c.forces_and_stiffness(x, psd="deferred")
     out[3]()
@@ -100,11 +113,13 @@ def _contact(c, x):
 def main(levels):
     import shellgrip.shell.contact as contact
     import shellgrip.shell.gripper as gripper
+    import shellgrip.shell.model as shell_model
     from shellgrip.design import GripperDesign
     from shellgrip.shell.gripper import GripperMesh, gripper_model
     from shellgrip.solvers.linear import factorize, single_threaded_blas
 
     lu_rows, int_rows, psd_rows, chunk_rows, contact_rows = [], [], [], [], []
+    list_rows, split_rows = [], []
     with single_threaded_blas():
         for n in levels:
             m = gripper_model(GripperDesign(), GripperMesh.from_level(n))
@@ -175,6 +190,27 @@ def main(levels):
             diff = abs(K_cut - K_full).max() / abs(K_full).max()
             contact_rows.append((n, len(count), per_width, t_full, t_cut, diff))
 
+            c = m.contact
+            step = 0.1 * min(g.clearance for g in c.groups)
+            for state, xs in (("rest", np.array(m.mesh.points)), ("film on shell", x)):
+                moved = xs + step * _unit_rows(np.random.default_rng(2), xs.shape)
+
+                def fresh(c=c, xs=xs):
+                    c._lists[:] = [None] * len(c.groups)
+                    return c.pairs(xs)
+
+                t_fresh = best(5, fresh)
+                want = fresh()
+                c.pairs(moved)  # lists built 0.1 clearances away
+                t_reuse = best(5, c.pairs, xs)
+                same = all(np.array_equal(a, b) for a, b in zip(c.pairs(xs), want,
+                                                                 strict=True))
+                list_rows.append((n, state, len(want[0]), t_fresh, t_reuse, same))
+
+            t_one = best(5, shell_model._psd_part, ke)
+            t_two = best(5, shell_model.psd_part, ke)
+            split_rows.append((n, len(ke), t_one, t_two))
+
     print("| N | free DOFs | Keff nnz | splu default pivoting: fill | time (s) | residual "
           "| factorize: fill | time (s) | residual |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -203,6 +239,16 @@ def main(levels):
     for r in contact_rows:
         print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {r[4]:.4f} | {r[3] / r[4]:.1f} | "
               f"{r[5]:.1e} |")
+    print("\n| N | state | active slaves | lists built each call (s) | lists reused (s) "
+          "| speed-up | same pairs |")
+    print("|---|---|---|---|---|---|---|")
+    for r in list_rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {r[4]:.4f} | {r[3] / r[4]:.1f} | "
+              f"{r[5]} |")
+    print("\n| N | element matrices | psd_part, one thread (s) | two threads (s) | speed-up |")
+    print("|---|---|---|---|---|")
+    for r in split_rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]:.4f} | {r[3]:.4f} | {r[2] / r[3]:.2f} |")
 
 
 if __name__ == "__main__":
