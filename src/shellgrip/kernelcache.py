@@ -27,6 +27,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 
 def cache_folder() -> Path | None:
     """``exported/`` under :func:`shellgrip.jaxconfig.cache_root`, or None when the cache
@@ -75,7 +77,9 @@ class BatchedKernel:
         import jax
 
         leaves, tree = jax.tree.flatten(args)
-        sig = (tree, tuple((tuple(a.shape[1:]), str(a.dtype)) for a in leaves))
+        # a plain Python number has neither: such a call runs the jitted function
+        sig = (tree, tuple((tuple(np.shape(a)[1:]), str(getattr(a, "dtype", type(a).__name__)))
+                           for a in leaves))
         call = self._calls.get(sig)
         if call is None:
             call = self._calls[sig] = self._load_or_export(args, sig)
@@ -98,8 +102,8 @@ class BatchedKernel:
 
         path = self.path(sig)
         leaves = jax.tree.leaves(args)
-        batched = (all(getattr(a, "ndim", 0) >= 1 for a in leaves)
-                   and len({a.shape[0] for a in leaves}) == 1)
+        batched = (all(np.ndim(a) >= 1 for a in leaves)
+                   and len({np.shape(a)[0] for a in leaves}) == 1)
         if path is None or not batched or not _serializer_available():
             return self.fn
         try:

@@ -102,5 +102,6 @@ def test_arguments_without_one_leading_batch_run_the_jitted_function(tmp_path, m
     kernel = BatchedKernel(fn, "toy", "scalar")
     x = np.arange(3.0)
     np.testing.assert_array_equal(np.asarray(kernel(x, np.float64(2.0))), 2 * x)
+    np.testing.assert_array_equal(np.asarray(kernel(x, 3.0)), 3 * x)  # a Python float
     assert all(c is fn for c in kernel._calls.values())
     assert not list(tmp_path.rglob("*.jaxexport"))

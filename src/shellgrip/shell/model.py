@@ -9,10 +9,9 @@ sparsity pattern computed once.
 
 from __future__ import annotations
 
-import functools
 import os
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -55,7 +54,7 @@ def _psd_part(H):
     return (V * np.maximum(w, 0.0)[..., None, :]) @ np.swapaxes(V, -1, -2)
 
 
-@functools.lru_cache(maxsize=1)
+@lru_cache(maxsize=1)
 def _pool(pid: int):
     """The two-thread pool of this process (keyed by ``pid``: a forked child, which has
     none of its parent's threads, makes its own)."""
