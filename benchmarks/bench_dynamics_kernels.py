@@ -211,45 +211,38 @@ def main(levels):
             t_two = best(5, shell_model.psd_part, ke)
             split_rows.append((n, len(ke), t_one, t_two))
 
-    print("| N | free DOFs | Keff nnz | splu default pivoting: fill | time (s) | residual "
-          "| factorize: fill | time (s) | residual |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for r in lu_rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3f} | {r[5]:.1e} | {r[6]} | "
-              f"{r[7]:.3f} | {r[8]:.1e} |")
-    print("\n| N | free DOFs | triangles | internal (s) | + K_d eager (s) | + K_d deferred (s) "
-          "| deferred K_d assembly (s) |")
-    print("|---|---|---|---|---|---|---|")
-    for r in int_rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {r[4]:.4f} | {r[5]:.4f} | "
-              f"{r[6]:.4f} |")
-    print("\n| N | element matrices | einsum (s) | matmul (s) | largest difference / max |H| |")
-    print("|---|---|---|---|---|")
-    for r in psd_rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]:.4f} | {r[3]:.4f} | {r[4]:.1e} |")
-    print("\n| N | triangles | power-of-two batches: computed | time (s) | ms / element "
-          "| least-cost batches: computed | time (s) | ms / element | difference / max |H| |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for r in chunk_rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {1e3 * r[3] / r[2]:.3f} | {r[4]} | "
-              f"{r[5]:.4f} | {1e3 * r[5] / r[4]:.3f} | {r[6]:.1e} |")
-    print("\n| N | active slaves | slaves per width | full width (s) | cut rows (s) | speed-up "
-          "| difference / max |K| |")
-    print("|---|---|---|---|---|---|---|")
-    for r in contact_rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {r[4]:.4f} | {r[3] / r[4]:.1f} | "
-              f"{r[5]:.1e} |")
-    print("\n| N | state | active slaves | lists built each call (s) | lists reused (s) "
-          "| speed-up | same pairs |")
-    print("|---|---|---|---|---|---|---|")
-    for r in list_rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {r[4]:.4f} | {r[3] / r[4]:.1f} | "
-              f"{r[5]} |")
-    print("\n| N | element matrices | psd_part, one thread (s) | two threads (s) | speed-up |")
-    print("|---|---|---|---|---|")
-    for r in split_rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]:.4f} | {r[3]:.4f} | {r[2] / r[3]:.2f} |")
+    tables = [
+        (["N", "free DOFs", "Keff nnz", "splu default pivoting: fill", "time (s)", "residual",
+          "factorize: fill", "time (s)", "residual"], lu_rows,
+         lambda r: [r[0], r[1], r[2], r[3], f"{r[4]:.3f}", f"{r[5]:.1e}", r[6], f"{r[7]:.3f}",
+                    f"{r[8]:.1e}"]),
+        (["N", "free DOFs", "triangles", "internal (s)", "+ K_d eager (s)",
+          "+ K_d deferred (s)", "deferred K_d assembly (s)"], int_rows,
+         lambda r: [*r[:3], *(f"{v:.4f}" for v in r[3:7])]),
+        (["N", "element matrices", "einsum (s)", "matmul (s)", "largest difference / max |H|"],
+         psd_rows, lambda r: [r[0], r[1], f"{r[2]:.4f}", f"{r[3]:.4f}", f"{r[4]:.1e}"]),
+        (["N", "triangles", "power-of-two batches: computed", "time (s)", "ms / element",
+          "least-cost batches: computed", "time (s)", "ms / element", "difference / max |H|"],
+         chunk_rows,
+         lambda r: [r[0], r[1], r[2], f"{r[3]:.4f}", f"{1e3 * r[3] / r[2]:.3f}", r[4],
+                    f"{r[5]:.4f}", f"{1e3 * r[5] / r[4]:.3f}", f"{r[6]:.1e}"]),
+        (["N", "active slaves", "slaves per width", "full width (s)", "cut rows (s)",
+          "speed-up", "difference / max |K|"], contact_rows,
+         lambda r: [*r[:3], f"{r[3]:.4f}", f"{r[4]:.4f}", f"{r[3] / r[4]:.1f}", f"{r[5]:.1e}"]),
+        (["N", "state", "active slaves", "lists built each call (s)", "lists reused (s)",
+          "speed-up", "same pairs"], list_rows,
+         lambda r: [*r[:3], f"{r[3]:.4f}", f"{r[4]:.4f}", f"{r[3] / r[4]:.1f}", r[5]]),
+        (["N", "element matrices", "psd_part, one thread (s)", "two threads (s)", "speed-up"],
+         split_rows, lambda r: [r[0], r[1], f"{r[2]:.4f}", f"{r[3]:.4f}", f"{r[2] / r[3]:.2f}"]),
+    ]
+    print("\n\n".join(_markdown(cols, [cells(r) for r in rows]) for cols, rows, cells in tables))
 
+
+def _markdown(columns, rows) -> str:
+    """A Markdown table of ``columns`` and rows of cells (formatted already)."""
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

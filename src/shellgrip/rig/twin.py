@@ -441,11 +441,6 @@ class DigitalTwin:
         self.events.append(TwinEvent(kind, t_ev, dv_ev, float(self.total_pressure(x_ev)),
                                      extra))
 
-    def update_now(self) -> float:
-        """Advance to the clock's time using the plunger and arm callables; returns the
-        suction (Pa).  This is the sensor simulator's pressure source."""
-        return self.update(*self._inputs_now(0.0))
-
     def _inputs_now(self, t_default: float) -> tuple:
         """(t, s, z) now: the clock's time (``t_default`` without a clock), the plunger
         stroke (0 without a plunger) and the TCP height (None without an arm)."""
