@@ -13,6 +13,7 @@ docs/deflation.md.  Heavy: run by hand, e.g.
     python benchmarks/bench_deflate3d.py prebuckling --meshes 16,4,4 32,8,8 48,12,12
     python benchmarks/bench_deflate3d.py prebuckling --meshes 16,4,8 --crease tan --rigid
     python benchmarks/bench_deflate3d.py prebuckling --meshes 32,8,8,3   # shell grading 3
+    python benchmarks/bench_deflate3d.py startup --level 32   # kernels traced vs loaded
 
 ``--level N`` is the equator node count (GripperMesh.from_level).  Each run writes its
 outputs under benchmarks/out/deflate3d/<case>/ so the curves can be inspected.
@@ -312,10 +313,67 @@ def prebuckling(meshes, crease="joint", rigid=False):
     return rows
 
 
+def _startup_child(level: int, exported: bool) -> dict:
+    """One process's first evaluations of the gripper at mesh ``level``: the model, its
+    tangent with the deferred damping part at rest, and the contact's gradient and
+    tangent with the film laid on the shell (so every contact width is used); with
+    ``exported`` False the kernels are traced in this process (``shellgrip.kernelcache``
+    as without flatbuffers), with True they are loaded from the export cache."""
+    import collections
+    import sys
+
+    import jax.monitoring
+
+    import shellgrip.kernelcache as kernelcache
+    from shellgrip.design import GripperDesign
+    from shellgrip.shell.gripper import GripperMesh, gripper_model
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_dynamics_kernels import _film_on_shell
+
+    if not exported:
+        kernelcache._serializer_available = lambda: False
+    spent = collections.Counter()
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda event, duration, **kw: spent.update({event: duration}))
+    t0 = time.perf_counter()
+    m = gripper_model(GripperDesign(), GripperMesh.from_level(level))
+    u = np.zeros(m.n_free)
+    m.internal(u, damping="deferred")[2]()
+    m.internal_force(u)
+    x = _film_on_shell(m, np.random.default_rng(1))
+    m.contact.forces_and_stiffness(x, psd="deferred")[3]()
+    m.contact.energy(x)
+    return {"exported": exported, "first_calls_s": time.perf_counter() - t0,
+            "tracing_s": spent["/jax/core/compile/jaxpr_trace_duration"],
+            "lowering_s": spent["/jax/core/compile/jaxpr_to_mlir_module_duration"],
+            "compiling_s": spent["/jax/core/compile/backend_compile_duration"]}
+
+
+def startup(level: int, repeat: int = 2):
+    """The kernels' start-up cost per process, traced (the code before session 16) against
+    loaded from the export cache; each in fresh processes, ``repeat`` times, after one
+    process that writes the exports (XLA's persistent compilation cache serves both)."""
+    import subprocess
+    import sys
+
+    def child(exported):
+        out = subprocess.run([sys.executable, __file__, "startup-child", "--level",
+                              str(level), "--exported", str(int(exported))],
+                             capture_output=True, text=True, check=True)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    child(True)  # writes the exports of this source, if missing
+    rows = [child(exported) for _ in range(repeat) for exported in (False, True)]
+    _print(rows, ["exported", "first_calls_s", "tracing_s", "lowering_s", "compiling_s"])
+    return rows
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("what", choices=["timing", "newton", "timestep", "stall", "bordered",
-                                    "mesh", "imperfection", "map", "axisym", "prebuckling"])
+                                    "mesh", "imperfection", "map", "axisym", "prebuckling",
+                                    "startup", "startup-child"])
     p.add_argument("--designs", nargs="*", default=["0.052,0.048"],
                    help="newton, timestep: HBAR,TBAR per design")
     p.add_argument("--meshes", nargs="*", default=["16,4,4", "32,8,8"],
@@ -328,7 +386,11 @@ def main():
     p.add_argument("--level", type=int, default=16)
     p.add_argument("--method", default="dynamic", choices=["dynamic", "static"])
     p.add_argument("--to", type=float, default=0.2)
+    p.add_argument("--exported", type=int, default=1, help="startup-child: 1 or 0")
     a = p.parse_args()
+    if a.what == "startup-child":  # one process of `startup`: a JSON line, no files
+        print(json.dumps(_startup_child(a.level, bool(a.exported))))
+        return
     t0 = time.perf_counter()
     designs = [tuple(float(v) for v in d.split(",")) for d in a.designs]
     rows = {"timing": lambda: timing(a.levels), "mesh": lambda: mesh(a.levels),
@@ -339,7 +401,8 @@ def main():
             "imperfection": lambda: imperfection(a.level),
             "map": lambda: design_map(a.level, a.method, a.only),
             "axisym": lambda: axisym(a.levels, a.to),
-            "prebuckling": lambda: prebuckling(a.meshes, a.crease, a.rigid)}[a.what]()
+            "prebuckling": lambda: prebuckling(a.meshes, a.crease, a.rigid),
+            "startup": lambda: startup(a.level)}[a.what]()
     OUT.mkdir(parents=True, exist_ok=True)
     tag = "" if a.only is None else "_" + "_".join(str(i) for i in a.only)
     (OUT / f"bench_{a.what}{tag}.json").write_text(json.dumps(rows, indent=2, default=str))
