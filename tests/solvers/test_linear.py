@@ -26,3 +26,35 @@ def test_definite_matrix_keeps_diagonal_pivots():
     f = factorize(K)
     np.testing.assert_allclose(K @ f(b), b, atol=1e-10)
     assert not f.pivoting
+
+
+def test_trusted_solve_checks_once_then_solves_plainly():
+    """The one check solve must catch the poor diagonal pivots of the matrix above
+    (switching to threshold pivoting) before the plain solves are handed out."""
+    from shellgrip.solvers.linear import trusted_solve
+
+    K = sp.csr_matrix(np.array([[1e-17, 1.0, 0.0], [1.0, 1.0, 1.0], [0.0, 1.0, 3.0]]))
+    f = factorize(K)
+    solve_plain = trusted_solve(f, 3)
+    assert f.pivoting
+    np.testing.assert_allclose(solve_plain(np.array([1.0, 2.0, 3.0])), [1 / 3, 1.0, 2 / 3],
+                               rtol=1e-12)
+
+    def other(rhs):  # another backend's solve (CHOLMOD's factor) passes through unchanged
+        return rhs
+
+    assert trusted_solve(other, 3) is other
+
+
+def test_eigenpairs_with_a_given_factor_match_their_own():
+    """buckling_eigenpairs(factor=LU of K0) must give the pairs it computes by itself:
+    a symmetric pencil with known eigenvalues (K0 = diag(1..n), Kd = -I: lambda = 1..k)."""
+    from shellgrip.solvers.eigen import buckling_eigenpairs
+
+    n = 40
+    K0 = sp.diags(np.arange(1.0, n + 1)).tocsr()
+    Kd = -sp.identity(n, format="csr")
+    own = buckling_eigenpairs(K0, Kd, k=4)
+    given = buckling_eigenpairs(K0, Kd, k=4, factor=factorize(K0))
+    np.testing.assert_allclose(own.values, [1, 2, 3, 4], rtol=1e-10)
+    np.testing.assert_allclose(given.values, own.values, rtol=1e-12)

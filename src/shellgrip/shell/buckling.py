@@ -133,14 +133,22 @@ def buckling_matrices(model: ShellModel, load: str = "follower"):
     three Hessian evaluations, but changed the buckling pressures by 1.4e-5 at its best
     step, so it is not used.)
     """
+    K0, Kd, u1, _ = _buckling_system(model, load)
+    return K0, Kd, u1
+
+
+def _buckling_system(model: ShellModel, load: str):
+    """:func:`buckling_matrices` and the sparse LU of K0 it made for u1, which the
+    shift-invert eigen-solve at sigma = 0 reuses (one factorisation instead of two)."""
     zero = np.zeros(model.ndof)
     f = follower_pressure_load(model, zero, 1.0)  # 1 Pa; equals the dead load at d = 0
     K0 = model.hessian(zero)
-    u1 = model.expand(factorize(K0)(f[model.free]))
+    lu = factorize(K0)
+    u1 = model.expand(lu(f[model.free]))
     Kd = model.hessian_derivative(zero, u1)
     if load == "follower":
         Kd = Kd + follower_pressure_stiffness(model, zero, 1.0)
-    return K0, Kd, u1
+    return K0, Kd, u1, lu
 
 
 def wave_number(model: ShellModel, d, nodes=None) -> tuple[int, float]:
@@ -199,9 +207,9 @@ def buckle_dome(dome, load: str = "follower", modes: int = 5, mesh=None, out=Non
     t0 = time.perf_counter()
     spec = _spec(mesh)
     model = dome_model(dome, spec)
-    K0, Kd, u1 = buckling_matrices(model, load)
+    K0, Kd, u1, lu = _buckling_system(model, load)
     k = 2 * modes + 2
-    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=min(k, len(model.free) - 2))
+    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=min(k, len(model.free) - 2), factor=lu)
     scale = dome.E * dome.hbar**3
     base = model.mesh.node_sets["base"] if dome.base == "free" else None
     out_modes = []
@@ -246,8 +254,8 @@ def mode_shape(dome, mesh=None, load: str = "follower", n_wanted: int | None = 2
     """
     spec = _spec(mesh)
     model = dome_model(dome, spec)
-    K0, Kd, _ = buckling_matrices(model, load)
-    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=k)
+    K0, Kd, _, lu = _buckling_system(model, load)
+    pairs = buckling_eigenpairs(K0, Kd.tocsr(), k=k, factor=lu)
     base = model.mesh.node_sets["base"] if dome.base == "free" else None
     for lam, vec in zip(pairs.values, pairs.vectors.T, strict=True):
         n, _ = wave_number(model, model.expand(vec), base)

@@ -142,7 +142,7 @@ def dome_buckling_mode(dome: Mesh, material, h: float, base: str = "free", k: in
     K0 = model.hessian(d0).tocsc()
     f, Kp = pressure_load(dome.points, dome.triangles)
     f_full = np.concatenate([f, np.zeros(model.ndof - n3)])
-    from shellgrip.solvers.linear import factorize
+    from shellgrip.solvers.linear import factorize, trusted_solve
 
     solve0 = factorize(K0)  # symmetric, diagonal pivots (checked): far less fill
     d1 = model.expand(solve0(f_full[free]))
@@ -152,7 +152,8 @@ def dome_buckling_mode(dome: Mesh, material, h: float, base: str = "free", k: in
     S = sp.csr_matrix((np.ones(sel.size), (sel, vf)), shape=(len(free), n3))
     B = (Ks + S @ Kp @ S.T).tocsc()
     # (K0 + lam B) phi = 0  <=>  K0^-1 B phi = mu phi, mu = -1/lam: want the largest -mu
-    op = spla.LinearOperator(K0.shape, matvec=lambda x: solve0(B @ x), dtype=float)
+    solve = trusted_solve(solve0, K0.shape[0])  # checked once, not at every iteration
+    op = spla.LinearOperator(K0.shape, matvec=lambda x: solve(B @ x), dtype=float)
     mu, vec = spla.eigs(op, k=min(k, K0.shape[0] - 2), which="LM", tol=1e-10,
                         v0=np.ones(K0.shape[0]))
     lam = -1.0 / mu.real
@@ -161,7 +162,12 @@ def dome_buckling_mode(dome: Mesh, material, h: float, base: str = "free", k: in
         raise RuntimeError(f"no positive buckling load among {np.sort(lam)} Pa: "
                            "increase k")
     j = np.flatnonzero(ok)[np.argmin(lam[ok])]
-    phi = model.displacements(model.expand(vec[:, j].real))
+    v = vec[:, j].real
+    res = np.linalg.norm(K0 @ v + lam[j] * (B @ v)) / max(np.linalg.norm(K0 @ v), 1e-300)
+    if not res <= 1e-6:
+        raise RuntimeError(f"the {base}-dome buckling mode has relative residual {res:.1e} "
+                           "(> 1e-6): the eigen-solve is inaccurate")
+    phi = model.displacements(model.expand(v))
     phi = phi / np.linalg.norm(phi, axis=1).max()
     big = np.argmax(np.abs(phi).ravel())
     phi = phi * np.sign(phi.ravel()[big])  # a deterministic sign

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from shellgrip.solvers.linear import factorize, single_threaded_blas
+from shellgrip.solvers.linear import factorize, single_threaded_blas, trusted_solve
 
 
 class EigenError(RuntimeError):
@@ -46,7 +46,8 @@ class EigenPairs:
 
 
 def buckling_eigenpairs(K0, Kd, k: int = 6, sigma: float = 0.0, tol: float = 1e-10,
-                        max_residual: float = 1e-6, backend: str = "superlu") -> EigenPairs:
+                        max_residual: float = 1e-6, backend: str = "superlu",
+                        factor=None) -> EigenPairs:
     """Lowest ``k`` load factors above ``sigma`` of (K0 + lambda Kd) phi = 0.
 
     Args:
@@ -56,13 +57,18 @@ def buckling_eigenpairs(K0, Kd, k: int = 6, sigma: float = 0.0, tol: float = 1e-
         tol: ARPACK tolerance.
         max_residual: raise :class:`EigenError` if any returned pair's relative residual
             exceeds it.
+        factor: a factorisation of K0 + sigma Kd already made (a
+            :func:`~shellgrip.solvers.linear.factorize` result, e.g. the LU of K0 that
+            gave the pre-buckling state), used instead of factorising again.
     """
     n = K0.shape[0]
     if not (1 <= k < n - 1):
         raise ValueError(f"k must lie in [1, {n - 2}] for a {n}-DOF problem, got {k}")
-    A = (K0 + sigma * Kd).tocsc() if sigma else K0.tocsc()
-    lu = factorize(A, backend)
-    op = spla.LinearOperator((n, n), matvec=lambda x: -lu(Kd @ x), dtype=float)
+    if factor is None:
+        A = (K0 + sigma * Kd).tocsc() if sigma else K0.tocsc()
+        factor = factorize(A, backend)
+    solve = trusted_solve(factor, n)
+    op = spla.LinearOperator((n, n), matvec=lambda x: -solve(Kd @ x), dtype=float)
     ncv = min(n - 1, max(2 * k + 1, 24))
     try:
         with single_threaded_blas():  # many repeated LU solves: no BLAS thread fights

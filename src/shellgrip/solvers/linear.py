@@ -121,6 +121,19 @@ class _CheckedLU:
     solve = __call__  # the SuperLU object's name for it
 
 
+def trusted_solve(factor, n: int):
+    """The solve of a :func:`factorize` result for many repeated right-hand sides: a
+    SuperLU factorisation is checked once (a solve of a fixed pseudo-random vector, which
+    switches it to threshold pivoting if its diagonal pivots are inaccurate) and then
+    used without the per-solve residual check, which costs a matrix-vector product per
+    solve.  For callers that check their own results (the eigen-solver checks every
+    returned pair's residual)."""
+    if not isinstance(factor, _CheckedLU):
+        return factor
+    factor(np.random.default_rng(0).standard_normal(n))
+    return factor.lu.solve
+
+
 def solve(K, r, backend: str = "superlu") -> np.ndarray:
     """Solve K x = r (r may be (n,) or (n, k))."""
     x = factorize(K, backend)(np.asarray(r, float))
