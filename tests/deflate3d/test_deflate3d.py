@@ -323,3 +323,44 @@ def test_interrupted_dynamic_run_resumes_to_the_same_curve(tmp_path):
     lines = []
     deflate3d(GripperDesign(), other, out=out, progress=lines.append, resume=True)
     assert any("starting from the beginning" in s for s in lines)
+
+
+def test_interrupted_static_run_resumes_to_the_same_curve(tmp_path):
+    """The arc-length path checkpoints too: killed after 4 of its steps and resumed, it
+    gives the uninterrupted curve (the continuation's step length and orientation travel
+    with the point); the dynamic method does not take the static run's checkpoint."""
+    opt = Deflate3DOptions(to=0.06, method="static", mesh=COARSE, imperfection=0.0,
+                           ds_initial=0.01, ds_max=0.01, snapshot_dv=0.02)
+    ref = deflate3d(GripperDesign(), opt, progress=False)
+    assert ref.stopped is None and ref.increments >= 6
+
+    class Kill(Exception):
+        pass
+
+    seen = []
+
+    def killer(line):
+        seen.append(line)
+        if len(seen) == 5:  # increments 0-4 logged
+            raise Kill
+
+    out = tmp_path / "run"
+    with pytest.raises(Kill):
+        deflate3d(GripperDesign(), opt, out=out, progress=killer, checkpoint_every=0.0)
+    with np.load(out / "checkpoint.npz") as z:
+        assert int(z["state_step"]) == 3  # the state of the last step both logged and saved
+        assert z["state_contact_sides"].shape[0] == 3
+        assert float(z["state_tau"]) < 0
+    lines = []
+    res = deflate3d(GripperDesign(), opt, out=out, progress=lines.append, resume=True)
+    assert any("resuming at increment 3, dVbar" in s for s in lines)
+    assert res.stopped is None and res.increments == ref.increments
+    np.testing.assert_allclose(res.P, ref.P, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(res.dVbar, ref.dVbar, rtol=0, atol=1e-12)
+    with open(out / "curve.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["increment"]) for r in rows] == list(range(len(ref.P)))
+    lines = []
+    deflate3d(GripperDesign(), replace(opt, method="dynamic", to=0.02), out=out,
+              progress=lines.append, resume=True)
+    assert any("starting from the beginning" in s for s in lines)

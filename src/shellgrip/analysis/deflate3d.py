@@ -311,10 +311,11 @@ def _ke_ratio(kin, strain) -> float:
 
 
 class _Checkpoint:
-    """``checkpoint.npz`` of a dynamic run: the integrator state, the curve so far and the
-    snapshot list, tagged with a hash of the design and options (a checkpoint of another
-    run is never resumed).  Written to a temporary file and renamed, so a kill at any
-    moment leaves the previous checkpoint intact."""
+    """``checkpoint.npz`` of a run: the path's state (the dynamic integrator's, or the
+    arc-length continuation's), the curve so far and the snapshot list, tagged with a
+    hash of the design and options (a checkpoint of another run, or of the other method,
+    is never resumed).  Written to a temporary file and renamed, so a kill at any moment
+    leaves the previous checkpoint intact."""
 
     def __init__(self, out: Path, design, options):
         self.path = Path(out) / "checkpoint.npz"
@@ -361,12 +362,8 @@ class _Checkpoint:
             if str(z["tag"]) != self.tag:
                 return None
             state = {k[6:]: z[k] for k in z.files if k.startswith("state_")}
-            for k in ("lam", "t", "dt", "dissipated", "work", "scale", "energy_removed"):
-                if k in state:
-                    state[k] = float(state[k])
-            for k in ("step", "energy_projections", *REJECTION_KEYS):
-                if k in state:
-                    state[k] = int(state[k])
+            # scalars were saved from Python floats and ints: give them back as such
+            state = {k: v.item() if v.ndim == 0 else v for k, v in state.items()}
             rec = {k[4:]: list(z[k]) for k in z.files if k.startswith("rec_")}
             rows = [[int(r[0]), *map(float, r[1:7]), int(r[7]), *map(float, r[8:])]
                     for r in z["rows"]]
@@ -479,12 +476,14 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         out: output folder (None: nothing written).
         progress: callable(str) for one line per increment; None prints to stderr when it
             is a TTY, False silences it.
-        resume: continue the dynamic run checkpointed in ``out`` (``checkpoint.npz``, same
-            design and options) instead of starting again; with no usable checkpoint the
-            run starts from the beginning (and says so through ``progress``).
-        checkpoint_every: dynamic runs with ``out`` write ``checkpoint.npz`` (integrator
-            state, curve so far, snapshot list) at most this often (s of wall time) and at
-            the end; an interrupted run loses at most that much work.
+        resume: continue the run checkpointed in ``out`` (``checkpoint.npz``, same design
+            and options, either method) instead of starting again; with no usable
+            checkpoint the run starts from the beginning (and says so through
+            ``progress``).
+        checkpoint_every: runs with ``out`` write ``checkpoint.npz`` (the path's state:
+            the integrator's or the arc-length continuation's; the curve so far, the
+            snapshot list) at most this often (s of wall time) and at the end; an
+            interrupted run loses at most that much work.
     """
     from shellgrip.jaxconfig import ensure_x64
 
@@ -507,11 +506,7 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     rows: list = []  # the CSV rows, kept for the checkpoint
     if resume and out is None:
         raise ValueError("resume needs the output folder (out) of the interrupted run")
-    if resume and options.method != "dynamic":
-        raise ValueError("resume is available for the dynamic method only (the arc-length "
-                         "path is restarted from the beginning)")
-    ckpt = _Checkpoint(out, design, options) if out is not None and \
-        options.method == "dynamic" else None
+    ckpt = _Checkpoint(out, design, options) if out is not None else None
     restart = None
     if resume:
         saved = ckpt.load()
@@ -529,8 +524,9 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
             writer.snapshots = list(saved["snapshots"])
             writer.next_snapshot = saved["next_snapshot"]
             if progress:
-                progress(f"[deflate3d] resuming at increment {restart['step']}, "
-                         f"t = {restart['t']:.4g} s")
+                where = (f"t = {restart['t']:.4g} s" if options.method == "dynamic"
+                         else f"dVbar = {restart['tau']:+.4f}")
+                progress(f"[deflate3d] resuming at increment {restart['step']}, {where}")
 
     def log_state(k, t, u, lam, kin, it, dt, target):
         t1 = time.perf_counter()
@@ -567,16 +563,17 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     diagnostics: dict = {}
     t_path = time.perf_counter()
     u_end = None
+    def save(state):
+        ckpt.maybe_save(state, rec, rows, writer, checkpoint_every)
+
     try:
         if options.method == "dynamic":
-            def save(state):
-                ckpt.maybe_save(state, rec, rows, writer, checkpoint_every)
-
             u_end = _run_dynamic(model, options, timer, log_state, restart=restart,
                                  checkpoint=save if ckpt is not None else None,
                                  diagnostics=diagnostics)
         else:
-            u_end = _run_static(model, options, timer, log_state, p_scale, diagnostics)
+            u_end = static_path(model, options, timer, log_state, diagnostics,
+                                restart=restart, checkpoint=save if ckpt is not None else None)
     except _PathStopped as exc:
         stopped = str(exc)
         u_end = exc.u
@@ -881,7 +878,8 @@ def _det_sign(lu) -> int:
 
 
 def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None = None,
-                log_state=None, diagnostics: dict | None = None):
+                log_state=None, diagnostics: dict | None = None, restart: dict | None = None,
+                checkpoint=None):
     """Arc-length continuation of the static equilibrium under prescribed volume.
 
     Unknowns (u, lam, tau): f_int(u) - lam dg(u) = 0, g(u) = (V(u) - V0) / V0 = tau, and the
@@ -897,6 +895,10 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
     change (an eigenvalue through zero: a bifurcation or a limit point) is stored as
     ``diagnostics["stability_lost_dVbar"]``.  The path does not switch branches there: a
     seeded imperfection decides whether it leaves the fundamental branch.
+
+    ``checkpoint(state)`` is called after every accepted step with the continuation's
+    state (the point, the step length and orientation, the stability record, the
+    contact's committed sides); ``restart``, such a state, continues from it.
     """
     timer = timer or _Timer()
     V0 = model.V0
@@ -926,19 +928,36 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
                 diagnostics["stability_lost_dVbar"] = float(tau)
         return z[:n], z[n]
 
-    u = np.zeros(n)
-    lam = 0.0
-    tau = 0.0
-    model.commit(u)
-    if log_state:
-        log_state(0, 0.0, u, lam, 0.0, 0, 0.0, V0)
-    tu, tl = tangent(u, lam, tau)
-    L = max(np.linalg.norm(tu), 1e-300)
-    ds = o.ds_initial * math.sqrt(2.0)
-    prev = (np.zeros(n), -1.0)  # orientation: deflate first
-    s_total = 0.0
-    k = 0
-    tau_min = 0.0
+    if restart is None:
+        u = np.zeros(n)
+        lam = 0.0
+        tau = 0.0
+        model.commit(u)
+        if log_state:
+            log_state(0, 0.0, u, lam, 0.0, 0, 0.0, V0)
+        tu, tl = tangent(u, lam, tau)
+        L = max(np.linalg.norm(tu), 1e-300)
+        ds = o.ds_initial * math.sqrt(2.0)
+        prev = (np.zeros(n), -1.0)  # orientation: deflate first
+        s_total = 0.0
+        k = 0
+        tau_min = 0.0
+    else:
+        r = restart
+        u, lam, tau = np.asarray(r["u"], float), r["lam"], r["tau"]
+        if u.shape != (n,):
+            raise ValueError(f"the checkpoint's state has {u.shape} DOFs, the model {n}")
+        if model.contact is not None:
+            if "contact_sides" not in r:
+                raise ValueError("the checkpoint has no contact sides")
+            model.contact.restore_sides(r["contact_sides"])
+        if diagnostics is not None:
+            diagnostics["det_sign0"] = r["det_sign0"]
+            if math.isfinite(r["stability_lost_dVbar"]):
+                diagnostics["stability_lost_dVbar"] = r["stability_lost_dVbar"]
+        L, ds, s_total, k, tau_min = r["L"], r["ds"], r["s_total"], r["step"], r["tau_min"]
+        prev = (np.asarray(r["prev_u"], float), r["prev_tau"])
+        tu, tl = tangent(u, lam, tau)
     final = False
     while True:
         norm_t = math.sqrt(1.0 + (np.linalg.norm(tu) / L) ** 2)
@@ -1019,10 +1038,16 @@ def static_path(model: GripperModel, o: Deflate3DOptions, timer: _Timer | None =
         tu, tl = tangent(u, lam, tau)
         if it <= 4:
             ds = min(o.ds_max * math.sqrt(2.0), 1.5 * ds)
-
-
-def _run_static(model, o, timer, log_state, p_scale, diagnostics=None):
-    return static_path(model, o, timer, log_state, diagnostics)
+        if checkpoint is not None:
+            dg = diagnostics or {}
+            point = {"u": u, "lam": float(lam), "tau": float(tau), "step": k,
+                     "s_total": float(s_total), "ds": float(ds), "L": float(L),
+                     "prev_u": prev[0], "prev_tau": float(prev[1]),
+                     "tau_min": float(tau_min), "det_sign0": int(dg.get("det_sign0", 0)),
+                     "stability_lost_dVbar": float(dg.get("stability_lost_dVbar", math.nan))}
+            if model.contact is not None:
+                point["contact_sides"] = model.contact.sides
+            checkpoint(point)
 
 
 def plot_pv(res: Deflation3D, path) -> None:

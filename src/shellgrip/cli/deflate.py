@@ -31,7 +31,7 @@ def register(app: typer.Typer) -> None:
         step: float = typer.Option(0.01, help="first volume step in dVbar."),
         out: str = typer.Option(None, help="folder for pv_curve.csv, state.npz, deflate.json."),
         resume: bool = typer.Option(False, help="continue an interrupted run in --out "
-                                    "(axisym; shell: the dynamic method's checkpoint)."),
+                                    "(axisym; shell: checkpoint.npz of either method)."),
         energy_excess: str = typer.Option(None, help="shell, dynamic: a step still gaining "
                                                      "energy at dt_min: stop (default) or "
                                                      "project (its velocity scaled down)."),
