@@ -164,3 +164,27 @@ def test_errors_are_clear():
         ReleaseDetector().fit(no_inflate)
     d = detect(trial, no_inflate)  # release is skipped, the rest still runs
     assert d.release is None and d.contact is not None
+
+
+def test_reference_idle_noise_needs_one_long_idle_stretch():
+    """The idle noise comes from idle stretches of >= 10 samples: 12 idle samples whose
+    steps are -5, -4, ..., 5 Pa give 1.4826 MAD(diff) / sqrt 2 = 1.4826 * 3 / sqrt 2 (by
+    hand: median step 0, absolute deviations 0, 1, 1, ..., 5, 5 with median 3); idle
+    samples only in short pieces (as many in all) give NaN, with no warning (hypothesis
+    found the empty-median warning)."""
+    import warnings
+
+    from shellgrip.sensing.trial import Trial
+
+    n_def = 20
+    dV = np.concatenate([np.linspace(0, 2e-5, n_def), np.full(12, 2e-5)])
+    p = np.concatenate([np.linspace(0, 100, n_def),
+                        100 + np.cumsum(np.concatenate([[0.0], np.arange(-5.0, 6.0)]))])
+    long = Trial(np.arange(32.0), dV, p, np.array(["deflate"] * n_def + ["idle"] * 12))
+    assert ReferenceCurve.from_trial(long).idle_noise_Pa == pytest.approx(
+        1.4826 * 3 / np.sqrt(2), rel=1e-12)
+    phase = np.array(["deflate", "idle"] * 16)
+    short = Trial(np.arange(32.0), np.linspace(0, 2e-5, 32), np.linspace(0, 100, 32), phase)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(ReferenceCurve.from_trial(short).idle_noise_Pa)

@@ -118,11 +118,11 @@ class ReferenceCurve:
             raise ValueError(f"reference {trial.source or ''}: needs at least 2 deflation "
                              f"samples, has {int(d.sum())}")
         i = trial.mask("inflate")
-        idle = trial.mask("idle")
-        noise = float("nan")
-        if idle.sum() >= 10:
-            noise = float(np.median([robust_noise(trial.p[a:b]) for ph, a, b in trial.segments()
-                                     if ph == "idle" and b - a >= 10]))
+        # the idle noise from idle stretches of at least 10 samples (NaN when there is
+        # none: many short idle pieces give no estimate)
+        levels = [robust_noise(trial.p[a:b]) for ph, a, b in trial.segments()
+                  if ph == "idle" and b - a >= 10]
+        noise = float(np.median(levels)) if levels else float("nan")
         kw = {}
         if i.sum() >= 2:
             kw = {"inflate_dV": trial.dV[i], "inflate_p": trial.p[i],
