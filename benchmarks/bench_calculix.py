@@ -15,7 +15,7 @@ Material for ccx: linear elastic with the dome's small-strain E and nu = 0.4998 
 S8R expansion into C3D20R bricks takes it without locking: the n = 2 factor changes by
 0.3 % from 64x16 to 128x32).
 
-Run:  python benchmarks/bench_calculix.py [--quick] [--hbar 0.02]
+Run:  python benchmarks/bench_calculix.py [--quick] [--hbar 0.02] [--repeat 3]
 Skips the CalculiX part with a message when ``ccx`` is not on PATH.
 """
 
@@ -148,7 +148,16 @@ def main() -> None:
     ap.add_argument("--hbar", type=float, default=0.02)
     ap.add_argument("--nu-ccx", type=float, default=None,
                     help="Poisson ratio for ccx (default: the dome's, 0.4998)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs per row; the row keeps the fastest (wall) run")
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error("--repeat must be >= 1")
+
+    def best(run, *a):
+        runs = [run(*a) for _ in range(args.repeat)]
+        return min(runs, key=lambda r: r[3])
+
     from shellgrip.design import Dome
     from shellgrip.jaxconfig import ensure_x64
 
@@ -162,7 +171,7 @@ def main() -> None:
     run_shellgrip(dome, 32, "dead")
     for load in ("dead", "follower"):
         for n in ours:
-            p2, nn, nd, wall, cpu = run_shellgrip(dome, n, load)
+            p2, nn, nd, wall, cpu = best(run_shellgrip, dome, n, load)
             rows.append((f"shellgrip ({load})", f"{n} base nodes", nd, p2, wall, cpu))
             print(rows[-1], flush=True)
     if shutil.which("ccx") is None:
@@ -172,8 +181,8 @@ def main() -> None:
         meshes = [(32, 8), (48, 12), (64, 16)] if args.quick else \
             [(32, 8), (48, 12), (64, 16), (96, 24), (128, 32)]
         for nc, nm in meshes:
-            f, nn, nd, wall, cpu = run_ccx(dome.R, dome.h, dome.E, nu, dome.valve_angle,
-                                           dome.theta, nc, nm)
+            f, nn, nd, wall, cpu = best(run_ccx, dome.R, dome.h, dome.E, nu,
+                                        dome.valve_angle, dome.theta, nc, nm)
             pos = sorted(v for v in f if v > 0)
             rows.append(("CalculiX S8R (dead)", f"{nc}x{nm}", nd,
                          pos[0] / eh3 if pos else math.nan, wall, cpu))
