@@ -188,3 +188,19 @@ def test_reference_idle_noise_needs_one_long_idle_stretch():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert np.isnan(ReferenceCurve.from_trial(short).idle_noise_Pa)
+
+
+def test_reference_too_steep_to_interpolate_is_refused_clearly():
+    """Two deflation samples 2.2e-311 m^3 apart (a subnormal step, found by hypothesis)
+    would give an infinite interpolation slope: refused with a message, not an overflow
+    warning and infinite pressures downstream."""
+    import warnings
+
+    from shellgrip.sensing.trial import Trial
+
+    ref = Trial(np.array([1.0, 2.0]), np.array([0.0, 2.22507386e-311]), np.array([0.0, 1.0]),
+                np.array(["deflate", "deflate"]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="reference deflation curve: .*too steep"):
+            ReferenceCurve.from_trial(ref)

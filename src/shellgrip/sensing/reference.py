@@ -45,6 +45,14 @@ def monotone_table(dV, p, rel_tol: float = 1e-12) -> tuple[np.ndarray, np.ndarra
     return np.bincount(g, weights=x) / counts, np.bincount(g, weights=y) / counts
 
 
+def _interpolator(name: str, xp, fp) -> LinearInterpolator:
+    try:
+        return LinearInterpolator(xp, fp)
+    except ValueError as exc:
+        raise ValueError(f"reference {name} curve: {exc} (volumes {xp[0]:.3g} to "
+                         f"{xp[-1]:.3g} m^3)") from None
+
+
 def _volume_mean(xp: np.ndarray, fp: np.ndarray) -> float:
     if xp.size < 2 or xp[-1] == xp[0]:
         return float(np.mean(fp))
@@ -92,14 +100,14 @@ class ReferenceCurve:
             raise ValueError("the reference needs at least 2 deflation samples")
         set_(self, "deflate_dV", xp)
         set_(self, "deflate_p", fp)
-        self._interp["deflate"] = LinearInterpolator(xp, fp)
+        self._interp["deflate"] = _interpolator("deflation", xp, fp)
         if self.mean_deflate is None:
             set_(self, "mean_deflate", _volume_mean(xp, fp))
         if self.inflate_dV is not None:
             xi, fi = monotone_table(self.inflate_dV, self.inflate_p)
             set_(self, "inflate_dV", xi)
             set_(self, "inflate_p", fi)
-            self._interp["inflate"] = LinearInterpolator(xi, fi)
+            self._interp["inflate"] = _interpolator("inflation", xi, fi)
             if self.mean_inflate is None:
                 set_(self, "mean_inflate", _volume_mean(xi, fi))
         if self.deflate_raw is None:

@@ -143,7 +143,11 @@ class LinearInterpolator:
             raise ValueError("interpolation axis must be strictly increasing")
         self.xp, self.fp = xp, fp
         if xp.size > 1:
-            self._slope = np.diff(fp) / np.diff(xp)
+            with np.errstate(over="ignore"):
+                self._slope = np.diff(fp) / np.diff(xp)
+            if not np.all(np.isfinite(self._slope)):
+                raise ValueError("interpolation table too steep: an axis step too small for "
+                                 "its change in value gives an infinite slope")
         else:
             self._slope = np.zeros(1)
             self.xp = np.array([xp[0], xp[0]])
