@@ -101,3 +101,45 @@ def test_follower_stiffness_matches_fd_and_is_symmetric_on_closed_surfaces():
     edge_nodes = np.concatenate([dome.node_sets["base"], dome.node_sets["valve"]])
     assert len(rows) > 0
     assert set(rows // 3) <= set(edge_nodes.tolist())
+
+
+def test_compressed_forms_hessian_is_the_full_hessian():
+    """forms_hessian_contracted (13 compressed Hessian-vector products) against
+    jax.hessian of lam . k(q) (21 products, no structure assumed) on every element of a
+    dome with interior, free and clamped edges, of a plate with symmetry edges and of the
+    gripper (its joint edges carry a rest tilt phi0), at a random state and lam: the
+    structural zeros the compression relies on must hold for every slot type."""
+    import jax
+    import jax.numpy as jnp
+
+    from shellgrip.design import GripperDesign
+    from shellgrip.shell.element import forms_hessian_contracted, forms_vector
+    from shellgrip.shell.gripper import GripperMesh, gripper_model
+
+    dome = dome_mesh(1.0, math.pi / 2, 16, 4)
+    plate = plate_mesh(1.0, 1.0, 4, 4, "alternating")
+    left = np.flatnonzero(np.isclose(plate.points[:, 0], plate.points[:, 0].min()))
+    models = [ShellModel(dome, SVK, 0.02, Supports(clamped=dome.node_sets["valve"])),
+              ShellModel(plate, SVK, 0.02, Supports(symmetry=((left, 0),))),
+              gripper_model(GripperDesign(), GripperMesh(8, 2, 2)).shell]
+    full = jax.jit(jax.vmap(lambda q, lam, slot: jax.hessian(
+        lambda qq: lam @ forms_vector(qq, slot))(q)))
+    compressed = jax.jit(jax.vmap(forms_hessian_contracted))
+    rng = np.random.default_rng(7)
+    for model in models:
+        d = 1e-2 * rng.normal(size=model.ndof)
+        q = model._element_q(d)
+        slot = dict(model._slot)
+        if hasattr(model, "_group_chunks"):  # the gripper: the joint's rest tilts too
+            slot = {k: np.concatenate([np.asarray(ref["slot"][k])[:count]
+                                       for chunks in model._group_chunks
+                                       for _, count, ref in chunks])
+                    for k in model._group_chunks[0][0][2]["slot"]}
+            q = np.concatenate([q[el[:count]] for chunks in model._group_chunks
+                                for el, count, _ in chunks])
+        assert len({np.asarray(v).shape[0] for v in slot.values()} | {len(q)}) == 1
+        lam = rng.normal(size=(len(q), 6))
+        slot = {k: jnp.asarray(v) for k, v in slot.items()}
+        ref = np.asarray(full(q, lam, slot))
+        got = np.asarray(compressed(q, lam, slot))
+        assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()

@@ -113,6 +113,55 @@ def forms_vector(q, slot):
     return jnp.array([a[0, 0], a[0, 1], a[1, 1], b[0, 0], 0.5 * (b[0, 1] + b[1, 0]), b[1, 1]])
 
 
+@functools.lru_cache(maxsize=1)
+def _hessian_compression() -> tuple[np.ndarray, np.ndarray]:
+    """(T (13, 21) directions, SRC (21, 21) gather map) of
+    :func:`forms_hessian_contracted`: entry (i, j) of the Hessian is entry SRC[i, j] of
+    the flattened (13, 21) products H T^T (13 * 21 for a structural zero)."""
+    T = np.zeros((13, 21))
+    T[np.arange(9), np.arange(9)] = 1.0  # the triangle's own vertices, one by one
+    for c in range(3):  # coordinate c of the three opposite vertices together
+        T[9 + c, [9 + c, 12 + c, 15 + c]] = 1.0
+    T[12, 18:21] = 1.0  # the three edge angles together
+    zero = 13 * 21
+
+    def edge(i):  # the edge an opposite-vertex or angle DOF belongs to
+        return (i - 9) // 3 if i < 18 else i - 18
+
+    src = np.full((21, 21), zero, np.int64)
+    for i in range(21):
+        for j in range(21):
+            if j < 9:  # column j: the product along e_j
+                src[i, j] = j * 21 + i
+            elif i < 9:  # row i of a vertex DOF: column i, by symmetry
+                src[i, j] = i * 21 + j
+            elif edge(i) == edge(j):  # alone in the shared product of column j
+                src[i, j] = ((9 + (j - 9) % 3) if j < 18 else 12) * 21 + i
+    return T, src
+
+
+def forms_hessian_contracted(q, lam, slot):
+    """d^2 (lam . k(q)) / dq^2 (21, 21) of the six form components :func:`forms_vector`
+    contracted with ``lam`` (6,), from 13 Hessian-vector products instead of 21.
+
+    The forms are a sum of a face part and one term per edge: a depends on the
+    triangle's vertices only, and b on them and, through edge i's term alone, on the
+    opposite vertex o_i and the angle theta_i.  So the Hessian has no (o_i, o_j),
+    (o_i, theta_j) or (theta_i, theta_j) entries for i != j, and the directions of o_0,
+    o_1 and o_2 (one coordinate at a time) and of theta_0..theta_2 can share one product
+    each (a symmetric compression of the sparse Hessian, as in Curtis, Powell & Reid
+    1974 / Coleman & More 1984): 9 vertex directions + 3 + 1.  Every other-edge entry
+    that a shared product mixes is a structural zero, and the vertex rows are read from
+    the vertex columns by symmetry, so the result is the exact Hessian (the same to
+    rounding as ``jax.hessian``; tests/shell/test_element.py), about 1.6x cheaper.
+    """
+    T, src = _hessian_compression()
+    g = jax.grad(lambda qq: lam @ forms_vector(qq, slot))
+    hv = jax.vmap(lambda t: jax.jvp(g, (q,), (t,))[1])(jnp.asarray(T))
+    flat = jnp.concatenate([hv.ravel(), jnp.zeros(1, hv.dtype)])
+    return flat[jnp.asarray(src)]
+
+
 def make_density(material, n_thickness: int = 3, third_form: bool = False):
     """Build ``density(k, ref) -> J`` of the six form components ``k`` (pure JAX).
 
@@ -186,18 +235,14 @@ def make_batched(material, n_thickness: int = 3, third_form: bool = False):
     Each takes ``Q`` (m, 21) element DOF vectors (coordinates then edge angles) and the
     batched ``ref`` and returns (m,), (m, 21) and (m, 21, 21).  The derivatives are
     chained by hand through the six form components, k(q) -> W(k), which keeps the
-    compiled programs small: H = J^T W_kk J + d^2/dq^2 (W_k . k(q)) with W_k frozen.
+    compiled programs small: H = J^T W_kk J + d^2/dq^2 (W_k . k(q)) with W_k frozen, the
+    second term by :func:`forms_hessian_contracted`.
     """
     unit, scale = unit_modulus(material)
     density = make_density(unit, n_thickness, third_form)
     w_k = jax.grad(density)
     w_kk = jax.hessian(density)
     k_q = jax.jacfwd(forms_vector)
-
-    def contracted(q, lam, slot):
-        return lam @ forms_vector(q, slot)
-
-    k_qq_lam = jax.hessian(contracted)
 
     def one_energy(q, ref):
         return density(forms_vector(q, ref["slot"]), ref)
@@ -210,7 +255,7 @@ def make_batched(material, n_thickness: int = 3, third_form: bool = False):
         k = forms_vector(q, ref["slot"])
         J = k_q(q, ref["slot"])
         lam = w_k(k, ref)
-        return J.T @ w_kk(k, ref) @ J + k_qq_lam(q, lam, ref["slot"])
+        return J.T @ w_kk(k, ref) @ J + forms_hessian_contracted(q, lam, ref["slot"])
 
     from shellgrip.kernelcache import shared_kernel
 

@@ -83,12 +83,12 @@ def batched_kernels(density, scale: float = 1.0, key: str | None = None):
     """Jitted, element-vmapped (energy, gradient, Hessian) of ``scale * density(k(q), ref)``
     for (m, 21) element vectors and the batched ``ref``.
 
-    The Hessian is forward-over-reverse (``jacfwd(grad)``) of the whole element energy,
-    for a longer compile that the persistent compilation cache pays once.  It was chosen
-    over chaining by hand through the six form components after a one-off timing that
-    suggested 4-7 times faster; side by side on the free dome
-    (``benchmarks/bench_shell.py --kernels``, session 8) the two take the same time
-    within this machine's noise (1.0-1.2x), so no speed-up is claimed.
+    The Hessian is chained through the six form components k(q), H = J^T W_kk J +
+    d^2 (W_k . k) / dq^2, the second term (the cost) by
+    :func:`shellgrip.shell.element.forms_hessian_contracted` from 13 Hessian-vector
+    products where ``jacfwd(grad)`` of the whole energy, used until session 16, takes
+    21 (the same to rounding; 1.5x faster on a 128-element chunk of the default
+    gripper, benchmarks/bench_shell.py --kernels).
 
     With ``key`` (what fixes the traced program besides the source: the material, the
     thickness rule, ``scale``) the kernels are :class:`shellgrip.kernelcache.BatchedKernel`
@@ -97,14 +97,21 @@ def batched_kernels(density, scale: float = 1.0, key: str | None = None):
     import jax
 
     from shellgrip.kernelcache import shared_kernel
-    from shellgrip.shell.element import forms_vector
+    from shellgrip.shell.element import forms_hessian_contracted, forms_vector
 
     def flat(q, ref):
         return scale * density(forms_vector(q, ref["slot"]), ref)
 
-    grad = jax.grad(flat)
-    fns = (jax.jit(jax.vmap(flat)), jax.jit(jax.vmap(grad)),
-           jax.jit(jax.vmap(jax.jacfwd(grad))))
+    w_k, w_kk, k_q = jax.grad(density), jax.hessian(density), jax.jacfwd(forms_vector)
+
+    def hess(q, ref):
+        k = forms_vector(q, ref["slot"])
+        J = k_q(q, ref["slot"])
+        return scale * (J.T @ w_kk(k, ref) @ J
+                        + forms_hessian_contracted(q, w_k(k, ref), ref["slot"]))
+
+    fns = (jax.jit(jax.vmap(flat)), jax.jit(jax.vmap(jax.grad(flat))),
+           jax.jit(jax.vmap(hess)))
     if key is None:
         return fns
     return tuple(shared_kernel(f"gripper-{kind}", key, f)
