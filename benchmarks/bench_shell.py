@@ -69,52 +69,70 @@ def newton_step_cost(sizes):
               f"{t3 - t0:7.2f} {peak_rss_mb():11.0f}", flush=True)
 
 
-def _jacfwd_hessian(model):
-    """The element Hessian as the gripper's kernels form it
-    (:func:`shellgrip.shell.gripper.batched_kernels`: jacfwd of the gradient of the whole
-    element energy) on ShellModel's density and element chunks."""
-    from shellgrip.shell.element import make_density, unit_modulus
-    from shellgrip.shell.gripper import batched_kernels
+def _other_hessians(model):
+    """The element Hessian of ShellModel's density and chunks two other ways: jacfwd of
+    the gradient of the whole element energy (the gripper's kernel until session 16), and
+    chained through the six forms like ShellModel but with the forms' contracted Hessian
+    from jax.hessian (21 Hessian-vector products, no compression)."""
+    import jax
+
+    from shellgrip.shell.element import forms_vector, make_density, unit_modulus
 
     unit, scale = unit_modulus(model.material)
-    hess = batched_kernels(make_density(unit, model.n_thickness, model.third_form))[2]
-    return lambda d: scale * model._run(hess, model._element_q(d))
+    density = make_density(unit, model.n_thickness, model.third_form)
+
+    def flat(q, ref):
+        return density(forms_vector(q, ref["slot"]), ref)
+
+    w_k, w_kk, k_q = jax.grad(density), jax.hessian(density), jax.jacfwd(forms_vector)
+    k_qq = jax.hessian(lambda q, lam, slot: lam @ forms_vector(q, slot))
+
+    def chained21(q, ref):
+        k, J = forms_vector(q, ref["slot"]), k_q(q, ref["slot"])
+        return J.T @ w_kk(k, ref) @ J + k_qq(q, w_k(k, ref), ref["slot"])
+
+    out = {}
+    for name, f in (("jacfwd", jax.jacfwd(jax.grad(flat))), ("chained21", chained21)):
+        kernel = jax.jit(jax.vmap(f))
+        out[name] = (lambda kern: lambda d: scale * model._run(kern, model._element_q(d)))(
+            kernel)
+    return out
 
 
 def hessian_kernels(sizes, repeat: int = 3):
     """Element Hessians of one state of the free dome (hbar 0.02, neo-Hookean):
-    ShellModel's kernel (chained by hand through the six form components) against
-    jacfwd of the gradient of the element energy (the gripper's way); best of ``repeat``
-    after a first call (compile + run, or a load from the persistent cache)."""
+    ShellModel's kernel (chained through the six form components, their contracted
+    Hessian from 13 compressed Hessian-vector products) against the same chain with 21
+    products and against jacfwd of the gradient of the element energy; best of
+    ``repeat`` after a first call (compile + run, or a load from the persistent cache)."""
     from shellgrip.design import Dome
     from shellgrip.shell.buckling import DomeMeshSpec, dome_model
 
     print("\nelement Hessians of one state, free dome hbar = 0.02 (best of "
-          f"{repeat}; first call = compile + run)")
-    print(f"{'n_circ':>6s} {'triangles':>9s} {'batches':>12s} {'hand_1st_s':>10s} "
-          f"{'hand_s':>7s} {'jacfwd_1st_s':>12s} {'jacfwd_s':>8s} {'speed-up':>8s} "
+          f"{repeat}; s per call)")
+    print(f"{'n_circ':>6s} {'triangles':>9s} {'batches':>12s} {'compressed':>10s} "
+          f"{'chained21':>9s} {'jacfwd':>7s} {'vs 21':>6s} {'vs jacfwd':>9s} "
           f"{'max_rel_diff':>12s}")
     for n in sizes:
         model = dome_model(Dome.from_normalized(0.02, math.pi / 2), DomeMeshSpec(n))
         d = np.random.default_rng(0).normal(scale=1e-5 * model.mesh.points.std(),
                                             size=model.ndof)
+        kernels = {"compressed": model.element_hessians, **_other_hessians(model)}
         out = {}
-        for name, f in (("hand", model.element_hessians),
-                        ("jacfwd", _jacfwd_hessian(model))):
-            t0 = time.perf_counter()
+        for name, f in kernels.items():
             H = f(d)
-            first = time.perf_counter() - t0
             best = math.inf
             for _ in range(repeat):
                 t0 = time.perf_counter()
                 H = f(d)
                 best = min(best, time.perf_counter() - t0)
-            out[name] = (first, best, H)
-        diff = np.abs(out["jacfwd"][2] - out["hand"][2]).max() / np.abs(out["hand"][2]).max()
+            out[name] = (best, H)
+        ref = out["jacfwd"][1]
+        diff = max(np.abs(out[k][1] - ref).max() for k in out) / np.abs(ref).max()
         batches = "+".join(str(c[2].size) for c in model._chunks)
-        print(f"{n:6d} {model.mesh.n_triangles:9d} {batches:>12s} {out['hand'][0]:10.2f} "
-              f"{out['hand'][1]:7.3f} {out['jacfwd'][0]:12.2f} {out['jacfwd'][1]:8.3f} "
-              f"{out['hand'][1] / out['jacfwd'][1]:8.2f} {diff:12.1e}", flush=True)
+        c, c21, jf = out["compressed"][0], out["chained21"][0], out["jacfwd"][0]
+        print(f"{n:6d} {model.mesh.n_triangles:9d} {batches:>12s} {c:10.3f} {c21:9.3f} "
+              f"{jf:7.3f} {c21 / c:6.2f} {jf / c:9.2f} {diff:12.1e}", flush=True)
 
 
 def _skfem_morley_volume(mesh, nu: float = 0.3) -> float | None:
