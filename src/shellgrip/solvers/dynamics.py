@@ -229,6 +229,7 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
     n = u0.size
     m = np.asarray(system.mass, dtype=float)
     free = np.setdiff1d(np.arange(n), system.fixed)
+    all_free = free.size == n
     alpha = o.alpha
     frozen_damping = o.damping_tangent == "step_start"
     gamma = 0.5 - alpha
@@ -379,7 +380,9 @@ def integrate(system: DynamicsSystem, u0, options: DynamicsOptions = DynamicsOpt
                 Keff = (sp.diags(m * c_a) + (1 + alpha) * (K1 + o.rayleigh_beta * c_v * Kd))
                 if system.constraint is not None and d2g1 is not None:
                     Keff = Keff - (1 + alpha) * lam1 * _as_sparse(d2g1)
-                Kff = _as_sparse(Keff).tocsc()[free][:, free]
+                Kff = _as_sparse(Keff).tocsc()
+                if not all_free:  # slicing copies the matrix: only where DOFs are fixed
+                    Kff = Kff[free][:, free]
                 try:
                     # symmetric SuperLU with diagonal pivots, checked by the residual
                     # (threshold pivoting on a poor solve): the default partial pivoting
