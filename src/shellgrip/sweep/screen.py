@@ -305,7 +305,10 @@ def _design_key(row) -> tuple[float, float]:
 
 
 #: equator nodes per circumferential wave a 3D mesh needs to represent a mode (a rule of
-#: thumb for linear triangles, an approximation: fewer nodes alias the wave or stiffen it)
+#: thumb for linear triangles, an approximation: fewer nodes alias the wave or stiffen it).
+#: Enough to carry the mode, not to converge the regime: thin designs (n = 5-9) checked
+#: at 4 n snap only on finer meshes, where their M_DC keeps growing up to N = 56 at
+#: least (docs/sweep.md, session 17)
 NODES_PER_WAVE = 4
 
 
