@@ -55,6 +55,13 @@ def test_eigenpairs_with_a_given_factor_match_their_own():
     K0 = sp.diags(np.arange(1.0, n + 1)).tocsr()
     Kd = -sp.identity(n, format="csr")
     own = buckling_eigenpairs(K0, Kd, k=4)
-    given = buckling_eigenpairs(K0, Kd, k=4, factor=factorize(K0))
+    lu, calls = factorize(K0), []
+
+    def counted(rhs):  # the given factorisation, counting its solves
+        calls.append(1)
+        return lu(rhs)
+
+    given = buckling_eigenpairs(K0, Kd, k=4, factor=counted)
+    assert len(calls) >= 4  # it did the shift-invert solves
     np.testing.assert_allclose(own.values, [1, 2, 3, 4], rtol=1e-10)
     np.testing.assert_allclose(given.values, own.values, rtol=1e-12)
