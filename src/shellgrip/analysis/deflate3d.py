@@ -563,6 +563,7 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     diagnostics: dict = {}
     t_path = time.perf_counter()
     u_end = None
+
     def save(state):
         ckpt.maybe_save(state, rec, rows, writer, checkpoint_every)
 

@@ -162,6 +162,22 @@ def forms_hessian_contracted(q, lam, slot):
     return flat[jnp.asarray(src)]
 
 
+def element_hessian(density):
+    """``hess(q, ref) -> (21, 21)``: the Hessian of ``density(forms_vector(q), ref)`` for
+    one element, chained through the six form components k(q):
+    H = J^T W_kk J + d^2 (W_k . k) / dq^2 with W_k frozen, the second term (most of the
+    cost) by :func:`forms_hessian_contracted`.  Shared by ShellModel's kernels and the
+    gripper's (:func:`shellgrip.shell.gripper.batched_kernels`)."""
+    w_k, w_kk, k_q = jax.grad(density), jax.hessian(density), jax.jacfwd(forms_vector)
+
+    def hess(q, ref):
+        k = forms_vector(q, ref["slot"])
+        J = k_q(q, ref["slot"])
+        return J.T @ w_kk(k, ref) @ J + forms_hessian_contracted(q, w_k(k, ref), ref["slot"])
+
+    return hess
+
+
 def make_density(material, n_thickness: int = 3, third_form: bool = False):
     """Build ``density(k, ref) -> J`` of the six form components ``k`` (pure JAX).
 
@@ -235,13 +251,11 @@ def make_batched(material, n_thickness: int = 3, third_form: bool = False):
     Each takes ``Q`` (m, 21) element DOF vectors (coordinates then edge angles) and the
     batched ``ref`` and returns (m,), (m, 21) and (m, 21, 21).  The derivatives are
     chained by hand through the six form components, k(q) -> W(k), which keeps the
-    compiled programs small: H = J^T W_kk J + d^2/dq^2 (W_k . k(q)) with W_k frozen, the
-    second term by :func:`forms_hessian_contracted`.
+    compiled programs small (the Hessian by :func:`element_hessian`).
     """
     unit, scale = unit_modulus(material)
     density = make_density(unit, n_thickness, third_form)
     w_k = jax.grad(density)
-    w_kk = jax.hessian(density)
     k_q = jax.jacfwd(forms_vector)
 
     def one_energy(q, ref):
@@ -251,25 +265,21 @@ def make_batched(material, n_thickness: int = 3, third_form: bool = False):
         k = forms_vector(q, ref["slot"])
         return w_k(k, ref) @ k_q(q, ref["slot"])
 
-    def one_hess(q, ref):
-        k = forms_vector(q, ref["slot"])
-        J = k_q(q, ref["slot"])
-        lam = w_k(k, ref)
-        return J.T @ w_kk(k, ref) @ J + forms_hessian_contracted(q, lam, ref["slot"])
-
     from shellgrip.kernelcache import shared_kernel
 
     key = f"{type(unit).__qualname__}|{unit!r}|n={n_thickness}|third={third_form}"
 
     # the modulus multiplies outside the compiled code, so it is not baked into it
-    def scaled(f):
-        jf = shared_kernel(f"shell-{f.__name__}", key, jax.jit(jax.vmap(f)))
+    def scaled(name, f):
+        jf = shared_kernel(f"shell-{name}", key, jax.jit(jax.vmap(f)))
 
         def run(*args):
             return scale * jf(*args)
 
         return run
 
-    energy, grad, hess = scaled(one_energy), scaled(one_grad), scaled(one_hess)
+    energy = scaled("one_energy", one_energy)
+    grad = scaled("one_grad", one_grad)
+    hess = scaled("one_hess", element_hessian(density))
     forms = jax.jit(jax.vmap(lambda q, slot: fundamental_forms(q[:18].reshape(6, 3), q[18:], slot)))
     return energy, grad, hess, forms

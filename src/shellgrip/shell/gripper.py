@@ -83,12 +83,11 @@ def batched_kernels(density, scale: float = 1.0, key: str | None = None):
     """Jitted, element-vmapped (energy, gradient, Hessian) of ``scale * density(k(q), ref)``
     for (m, 21) element vectors and the batched ``ref``.
 
-    The Hessian is chained through the six form components k(q), H = J^T W_kk J +
-    d^2 (W_k . k) / dq^2, the second term (the cost) by
-    :func:`shellgrip.shell.element.forms_hessian_contracted` from 13 Hessian-vector
-    products where ``jacfwd(grad)`` of the whole energy, used until session 16, takes
-    21 (the same to rounding; 1.5x faster on a 128-element chunk of the default
-    gripper, benchmarks/bench_shell.py --kernels).
+    The Hessian is :func:`shellgrip.shell.element.element_hessian`, chained through the
+    six form components; its costly term takes 13 Hessian-vector products where
+    ``jacfwd(grad)`` of the whole energy, used until session 16, takes 21 (the same to
+    rounding; 1.3x faster per call on the default gripper's element groups,
+    docs/shell-formulation.md, "A compressed Hessian").
 
     With ``key`` (what fixes the traced program besides the source: the material, the
     thickness rule, ``scale``) the kernels are :class:`shellgrip.kernelcache.BatchedKernel`
@@ -97,18 +96,15 @@ def batched_kernels(density, scale: float = 1.0, key: str | None = None):
     import jax
 
     from shellgrip.kernelcache import shared_kernel
-    from shellgrip.shell.element import forms_hessian_contracted, forms_vector
+    from shellgrip.shell.element import element_hessian, forms_vector
 
     def flat(q, ref):
         return scale * density(forms_vector(q, ref["slot"]), ref)
 
-    w_k, w_kk, k_q = jax.grad(density), jax.hessian(density), jax.jacfwd(forms_vector)
+    chained = element_hessian(density)
 
     def hess(q, ref):
-        k = forms_vector(q, ref["slot"])
-        J = k_q(q, ref["slot"])
-        return scale * (J.T @ w_kk(k, ref) @ J
-                        + forms_hessian_contracted(q, w_k(k, ref), ref["slot"]))
+        return scale * chained(q, ref)
 
     fns = (jax.jit(jax.vmap(flat)), jax.jit(jax.vmap(jax.grad(flat))),
            jax.jit(jax.vmap(hess)))
