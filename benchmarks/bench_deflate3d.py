@@ -13,6 +13,7 @@ docs/deflation.md.  Heavy: run by hand, e.g.
     python benchmarks/bench_deflate3d.py prebuckling --meshes 16,4,4 32,8,8 48,12,12
     python benchmarks/bench_deflate3d.py prebuckling --meshes 16,4,8 --crease tan --rigid
     python benchmarks/bench_deflate3d.py prebuckling --meshes 32,8,8,3   # shell grading 3
+    python benchmarks/bench_deflate3d.py prebuckling --meshes 128,1,1,1,4,1.25  # graded
     python benchmarks/bench_deflate3d.py startup --level 32   # kernels traced vs loaded
 
 ``--level N`` is the equator node count (GripperMesh.from_level).  Each run writes its
@@ -252,7 +253,7 @@ def axisym(levels, to=0.2):
 PRE_DV = (0.005, 0.01, 0.02, 0.05, 0.10, 0.15)
 
 
-def prebuckling(meshes, crease="joint", rigid=False):
+def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV):
     """Pre-buckling pressure at fixed volumes, 3D (bordered Newton at each prescribed
     volume, no imperfection, no dynamics) against the axisymmetric solver; the table of
     docs/deflation.md.  ``rigid``: shell modulus x 1000, so the film is a clamped plate
@@ -273,14 +274,14 @@ def prebuckling(meshes, crease="joint", rigid=False):
         d = dataclasses.replace(d, shell=CompressibleNeoHookean(
             G=1000 * s0.G, poisson=s0.nu, density=s0.density, name="rigid shell"))
     plate = 192 * (d.film.G * d.t ** 3 / 3) / (math.pi * d.R ** 6) * d.cavity_volume
-    ax = gripper_deflation(d, DeflationOptions(to=max(PRE_DV) + 0.01,
+    ax = gripper_deflation(d, DeflationOptions(to=max(volumes) + 0.01,
                                                check_bifurcation=False))
     v_ax, p_ax = -np.asarray(ax["dVbar"]), np.asarray(ax["P_Pa"])
     rows = [{"model": "axisym", "mesh": str(ax["mesh"]), "free_dofs": ax["mesh"]["state_dofs"],
-             **{f"P@{-v:g}": float(np.interp(v, v_ax, p_ax)) for v in PRE_DV}}]
+             **{f"P@{-v:g}": float(np.interp(v, v_ax, p_ax)) for v in volumes}}]
     print(f"clamped-plate dP/dVbar (rigid-shell limit) = {plate:.3f} Pa")
     for spec in meshes:
-        nc, nm, nf, *g = spec.split(",")
+        nc, nm, nf, *g = spec.split(",")  # [grading[,coarsening[,growth]]]
         res = GripperMesh(int(nc), int(nm), int(nf), *(float(v) for v in g))
         m = gripper_model(d, res, crease=crease, contact=False)
         n = m.n_free
@@ -290,7 +291,7 @@ def prebuckling(meshes, crease="joint", rigid=False):
         _, gV, _ = m.volume_derivatives(u)
         lin = m.V0 / (gV @ spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(gV))
         row = {"model": f"3D {crease}", "mesh": spec, "free_dofs": n, "dP/dVbar_lin": lin}
-        for tgt in PRE_DV:
+        for tgt in volumes:
             for _ in range(40):
                 f, K = m.internal(u)
                 V, gV, HV = m.volume_derivatives(u)
@@ -305,10 +306,12 @@ def prebuckling(meshes, crease="joint", rigid=False):
             else:
                 raise RuntimeError(f"no convergence at dVbar = {-tgt} on mesh {spec}")
             row[f"P@{-tgt:g}"] = lam
+            print(f"  {spec}: dVbar {-tgt:g}, P {lam:.5g} Pa, "
+                  f"{time.perf_counter() - t0:.0f} s", flush=True)
         row["seconds"] = time.perf_counter() - t0
         rows.append(row)
         print(row, flush=True)
-    keys = ["model", "mesh", "free_dofs"] + [f"P@{-v:g}" for v in PRE_DV]
+    keys = ["model", "mesh", "free_dofs"] + [f"P@{-v:g}" for v in volumes]
     _print(rows, keys)
     return rows
 
@@ -377,9 +380,12 @@ def main():
     p.add_argument("--designs", nargs="*", default=["0.052,0.048"],
                    help="newton, timestep: HBAR,TBAR per design")
     p.add_argument("--meshes", nargs="*", default=["16,4,4", "32,8,8"],
-                   help="prebuckling: n_circ,n_merid,n_film per 3D mesh")
+                   help="prebuckling: n_circ,n_merid,n_film[,grading[,coarsening[,growth]]] "
+                        "per 3D mesh")
     p.add_argument("--crease", default="joint", choices=["joint", "tan"])
     p.add_argument("--rigid", action="store_true", help="prebuckling: shell G x 1000")
+    p.add_argument("--volumes", type=float, nargs="*", default=list(PRE_DV),
+                   help="prebuckling: the -dVbar at which to compare (increasing)")
     p.add_argument("--only", type=int, nargs="*", default=None,
                    help="map: indices into MAP_DESIGNS (to split the map over processes)")
     p.add_argument("--levels", type=int, nargs="*", default=[16, 24, 32])
@@ -401,7 +407,7 @@ def main():
             "imperfection": lambda: imperfection(a.level),
             "map": lambda: design_map(a.level, a.method, a.only),
             "axisym": lambda: axisym(a.levels, a.to),
-            "prebuckling": lambda: prebuckling(a.meshes, a.crease, a.rigid),
+            "prebuckling": lambda: prebuckling(a.meshes, a.crease, a.rigid, a.volumes),
             "startup": lambda: startup(a.level)}[a.what]()
     OUT.mkdir(parents=True, exist_ok=True)
     tag = "" if a.only is None else "_" + "_".join(str(i) for i in a.only)

@@ -5,6 +5,7 @@ Run:  python benchmarks/bench_shell.py [--quick] [--max-dofs 100000]
       python benchmarks/bench_shell.py --kernels [--sizes 32,64]   # element Hessians only
       python benchmarks/bench_shell.py --morley    # clamped disk: the film's bending error
       python benchmarks/bench_shell.py --film-disk [--sizes 16,32,64,128]  # film, large w
+      python benchmarks/bench_shell.py --film-disk --sizes 128,192 --coarsening 6  # graded
 Prints tables (numbers quoted in docs/shell-formulation.md).
 """
 
@@ -181,17 +182,20 @@ def clamped_disk_table(meshes) -> None:
               f"{100 * r.error:+7.2f}% {ref_s:>15s} {diff:>9s}", flush=True)
 
 
-def film_disk_table(sizes) -> None:
+def film_disk_table(sizes, coarsening=1.0, growth=1.25) -> None:
     """The film alone at large deflection (``film_disk_case``): 3D against the
-    axisymmetric solver, by rim node count (docs/deflation.md, pre-buckling)."""
+    axisymmetric solver, by rim node count (docs/deflation.md, pre-buckling); with
+    ``coarsening`` > 1 on rings graded away from the rim."""
     from shellgrip.shell.benchmarks import film_disk_case
 
     print("\nclamped Ecoflex disk, a 25 mm, t 1.2 mm, dead pressure of a linear 10 t "
-          "deflection: 3D / axisym - 1")
+          "deflection: 3D / axisym - 1"
+          + (f"; rings graded from the rim, coarsening {coarsening:g}, growth {growth:g}"
+             if coarsening != 1.0 else ""))
     print(f"{'rim':>4s} {'rings':>5s} {'DOFs':>6s} {'V (lin.)':>9s} {'P (lin.)':>9s} "
           f"{'V':>8s} {'P at V':>8s} {'time (s)':>8s}")
     for n in sizes:
-        r = film_disk_case(n)
+        r = film_disk_case(n, coarsening=coarsening, growth=growth)
         print(f"{n:4d} {r['n_rad']:5d} {r['free_dofs']:6d} "
               f"{100 * r['linear_volume_error']:+8.2f}% {100 * r['linear_pressure_error']:+8.2f}% "
               f"{100 * r['volume_error']:+7.2f}% {100 * r['pressure_error']:+7.2f}% "
@@ -211,13 +215,17 @@ def main() -> None:
                     help="only the clamped-disk table (the film's bending error)")
     ap.add_argument("--film-disk", action="store_true",
                     help="only the film-disk table (3D vs axisym at large deflection)")
+    ap.add_argument("--coarsening", type=float, default=1.0,
+                    help="--film-disk: grade the rings away from the rim up to this factor")
+    ap.add_argument("--growth", type=float, default=1.25,
+                    help="--film-disk: ring-to-ring spacing ratio of the graded rings")
     args = ap.parse_args()
     from shellgrip.jaxconfig import ensure_x64
 
     ensure_x64()
     if args.film_disk:
         sizes = "16,32,64,128" if args.sizes == "32,64,128" else args.sizes
-        film_disk_table([int(v) for v in sizes.split(",")])
+        film_disk_table([int(v) for v in sizes.split(",")], args.coarsening, args.growth)
         return
     if args.kernels:
         hessian_kernels([int(v) for v in args.sizes.split(",")])

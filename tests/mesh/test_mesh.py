@@ -81,6 +81,63 @@ def test_patches_and_disk():
         disk_mesh(1.0, 32, 6, grading=0.0)
 
 
+def test_edge_graded_positions():
+    from shellgrip.mesh.generators import _edge_graded
+
+    pos = _edge_graded(1.0, 0.02, 0.1, 1.25)
+    assert pos[0] == 0.0 and pos[-1] == pytest.approx(1.0, abs=1e-15)
+    d = np.diff(pos)
+    scale = d[0] / 0.02  # the one factor that makes the positions end at 1
+    assert 0.9 < scale < 1.1
+    ratio = d[1:] / d[:-1]
+    assert np.all(ratio <= 1.25 + 1e-12) and np.all(ratio >= 1 - 1e-12)
+    assert d.max() == pytest.approx(0.1 * scale)  # capped at the bulk spacing
+    assert np.allclose(_edge_graded(1.0, 0.1, 0.1, 1.25), np.linspace(0, 1, 11))
+    with pytest.raises(ValueError, match="growth"):
+        _edge_graded(1.0, 0.02, 0.1, 0.9)
+    with pytest.raises(ValueError, match="spacing"):
+        _edge_graded(1.0, 0.2, 0.1, 1.2)
+
+
+def test_coarsened_dome_and_disk_keep_square_cells_and_cover_the_surface():
+    R, theta, valve = 1.0, math.pi / 2, math.radians(2)
+    m = dome_mesh(R, theta, 128, 1, valve, pole=True, coarsening=4.0, growth=1.25)
+    exact = 2 * math.pi * R**2 * (1.0 - math.cos(theta))
+    assert m.triangle_areas().sum() == pytest.approx(exact, rel=1e-2)  # facets, bulk 32
+    assert np.allclose(np.linalg.norm(m.points, axis=1), R)
+    c = m.points[m.triangles].mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", m.triangle_normals(), c) > 0)
+    assert len(m.node_sets["base"]) == 128
+    z, counts = np.unique(np.round(m.points[:, 2], 10), return_counts=True)
+    assert counts[0] == 128 and np.all(np.diff(counts) <= 0)  # fewer nodes towards the pole
+    # cells: base spacing 2 pi / 128 both ways; the coarsest ring about 4 times that
+    s_base = 2 * math.pi / 128
+    colat = np.arccos(z)  # from the base up
+    assert colat[0] - colat[1] == pytest.approx(s_base, rel=0.1)
+    assert np.diff(-colat).max() == pytest.approx(4 * s_base, rel=0.1)
+    # far fewer nodes than the uniform mesh with the same base ring
+    assert m.n_points < 0.4 * dome_mesh(R, theta, 128, 32, valve, pole=True).n_points
+    d = disk_mesh(1.0, 128, 1, coarsening=4.0)
+    assert d.triangle_areas().sum() == pytest.approx(math.pi, rel=5e-3)
+    assert len(d.node_sets["rim"]) == 128 and np.allclose(d.triangle_normals(), [0, 0, 1])
+    r, counts = np.unique(np.round(np.linalg.norm(d.points[:, :2], axis=1), 10),
+                          return_counts=True)
+    assert r[-1] - r[-2] == pytest.approx(4.0 / 128, rel=0.1)  # rim: n/4 rings' spacing
+    assert np.all(np.diff(counts[1:]) >= 0)
+    with pytest.raises(ValueError, match="coarsening"):
+        disk_mesh(1.0, 32, 4, coarsening=0.5)
+
+
+def test_coarsened_gripper_is_closed_with_the_equator_ring_shared():
+    m, part = gripper_mesh(1.0, math.pi / 2, 96, 1, 1, coarsening=3.0, growth=1.3)
+    assert len(m.boundary_edges) == 0
+    assert m.n_points - len(m.edges) + m.n_triangles == 2
+    assert len(m.node_sets["equator"]) == 96
+    p = m.points[m.triangles]
+    V = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6
+    assert V == pytest.approx(2 * math.pi / 3, rel=1.5e-2)  # flat facets, bulk as N = 32
+
+
 def test_write_vtu_roundtrip(tmp_path):
     import meshio
 

@@ -177,6 +177,37 @@ def _graded(start: float, stop: float, n: int, grading: float) -> np.ndarray:
     return start + (stop - start) * np.concatenate([[0.0], np.cumsum(steps)]) / steps.sum()
 
 
+def _edge_graded(length: float, s_edge: float, s_bulk: float, growth: float) -> np.ndarray:
+    """Positions from 0 (the edge) to ``length``: the first interval ``s_edge``, each next
+    one ``growth`` times longer up to ``s_bulk``, then uniform; all scaled by the one
+    factor that makes them end at ``length`` exactly."""
+    if not (math.isfinite(growth) and growth >= 1.0):
+        raise ValueError(f"growth must be a finite number >= 1, got {growth!r}")
+    if not (0.0 < s_edge <= s_bulk and math.isfinite(s_bulk)):
+        raise ValueError(f"need 0 < edge spacing <= bulk spacing, got {s_edge!r}, {s_bulk!r}")
+    steps, total, s = [], 0.0, s_edge
+    while total + 0.5 * s < length:
+        steps.append(s)
+        total += s
+        s = min(s * growth, s_bulk)
+    steps = np.array(steps or [length])
+    return np.concatenate([[0.0], np.cumsum(steps)]) * (length / steps.sum())
+
+
+def _local_spacing(pos: np.ndarray) -> np.ndarray:
+    """Spacing at each position of an increasing sequence: the mean of the neighbouring
+    intervals (the one interval at either end)."""
+    d = np.diff(pos)
+    return np.concatenate([[d[0]], 0.5 * (d[:-1] + d[1:]), [d[-1]]])
+
+
+def _counts_from_spacing(radii, spacing, aspect: float, minimum: int, multiple: int):
+    """Nodes per ring so that the ring's spacing is ``aspect`` times the local spacing
+    across the rings, rounded to a multiple."""
+    n = multiple * np.round(2 * math.pi * radii / (aspect * spacing) / multiple).astype(int)
+    return np.maximum(n, minimum)
+
+
 def dome_mesh(
     R: float,
     theta: float,
@@ -187,6 +218,8 @@ def dome_mesh(
     grading: float = 1.0,
     ring_multiple: int = 4,
     end_refinement: float = 0.0,
+    coarsening: float = 1.0,
+    growth: float = 1.25,
 ) -> Mesh:
     """Spherical cap of radius R (m), cap angle ``theta`` (rad) about +z, pole at the top.
 
@@ -202,6 +235,13 @@ def dome_mesh(
 
     With ``pole=True`` the cap is closed by a polar node; the valve set is then the pole
     and the first ring (at ``valve_angle``), a clamped region rather than a hole edge.
+
+    ``coarsening`` > 1 grades the mesh away from the base instead (``n_merid``,
+    ``grading`` and ``end_refinement`` are then not used): square cells of the base
+    ring's spacing s = 2 pi R sin(theta) / n_circ at the base, each next ring's
+    meridional spacing ``growth`` times the previous one up to ``coarsening`` s, and
+    every ring's node count from its local meridional spacing (square cells throughout),
+    so the rings get fewer nodes away from the base faster than their radius shrinks.
     """
     _check_count("n_circ", n_circ, 8)
     _check_count("n_merid", n_merid, 1)
@@ -215,14 +255,26 @@ def dome_mesh(
         raise ValueError(f"n_circ = {n_circ} must be a multiple of ring_multiple = {ring_multiple}")
     if not (0.0 <= end_refinement < 1.0):
         raise ValueError(f"end_refinement must lie in [0, 1), got {end_refinement!r}")
-    if end_refinement > 0.0:
+    if coarsening != 1.0:
+        if not (math.isfinite(coarsening) and coarsening > 1.0):
+            raise ValueError(f"coarsening must be a finite number >= 1, got {coarsening!r}")
+        s_base = 2 * math.pi * R * math.sin(theta) / n_circ
+        arc = _edge_graded(R * (theta - valve_angle), s_base, coarsening * s_base, growth)
+        colat = theta - arc[::-1] / R
+        colat[0] = valve_angle
+    elif end_refinement > 0.0:
         sv = np.linspace(0.0, 1.0, n_merid + 1)
         sv = sv - end_refinement * np.sin(2 * math.pi * sv) / (2 * math.pi)
         colat = valve_angle + (theta - valve_angle) * sv
     else:
         colat = _graded(valve_angle, theta, n_merid, grading)
     radii = R * np.sin(colat)
-    counts = _ring_counts(radii, n_circ, max(ring_multiple, 8), ring_multiple)
+    if coarsening != 1.0:
+        counts = _counts_from_spacing(radii, R * _local_spacing(colat), 1.0,
+                                      max(ring_multiple, 8), ring_multiple)
+        counts[-1] = n_circ
+    else:
+        counts = _ring_counts(radii, n_circ, max(ring_multiple, 8), ring_multiple)
     if abs(math.sin(theta) - np.sin(colat).max()) < 1e-12:
         counts[-1] = n_circ
     pts = []
@@ -258,15 +310,32 @@ def dome_mesh(
 def disk_mesh(
     radius: float, n_circ: int = 64, n_rad: int = 8, z: float = 0.0, normal_sign: float = 1.0,
     ring_multiple: int = 4, base_angles: np.ndarray | None = None, grading: float = 1.0,
+    coarsening: float = 1.0, growth: float = 1.25,
 ) -> Mesh:
     """Flat disk of the given radius (m) in the plane ``z``, centre node 0, outer ring
     (node set ``"rim"``, ``n_circ`` nodes from the +x axis).  Oriented about
     ``normal_sign * e_z``.  ``grading`` is the ratio of the radial spacing at the centre
-    to that at the rim (> 1 refines towards the rim)."""
+    to that at the rim (> 1 refines towards the rim).
+
+    ``coarsening`` > 1 grades the rings away from the rim instead (``n_rad`` and
+    ``grading`` are then not used): the radial spacing at the rim is 4 radius / n_circ
+    (that of n_circ / 4 uniform rings), each next ring's ``growth`` times the previous
+    one up to ``coarsening`` times the rim's, and every ring's node count gives it a
+    circumferential spacing pi / 2 times its local radial spacing (the cell shape of the
+    uniform rings at the rim)."""
     _check_count("n_circ", n_circ, 8)
     _check_count("n_rad", n_rad, 1)
-    r = _graded(0.0, radius, n_rad, grading)[1:]
-    counts = _ring_counts(r, n_circ, 6, ring_multiple)
+    if coarsening != 1.0:
+        if not (math.isfinite(coarsening) and coarsening > 1.0):
+            raise ValueError(f"coarsening must be a finite number >= 1, got {coarsening!r}")
+        s_rim = 4.0 * radius / n_circ
+        r = radius - _edge_graded(radius, s_rim, coarsening * s_rim, growth)[::-1]
+        counts = _counts_from_spacing(r, _local_spacing(r), 0.5 * math.pi, 6, ring_multiple)
+        r, counts = r[1:], counts[1:]
+        r[-1] = radius
+    else:
+        r = _graded(0.0, radius, n_rad, grading)[1:]
+        counts = _ring_counts(r, n_circ, 6, ring_multiple)
     counts[-1] = n_circ
     pts = [np.array([[0.0, 0.0, z]])]
     rings, angs = [], []
@@ -293,20 +362,28 @@ def disk_mesh(
 def gripper_mesh(
     R: float, theta: float = math.pi / 2, n_circ: int = 64, n_merid: int = 16,
     n_film: int = 8, valve_angle: float = math.radians(2.0), grading: float = 1.0,
+    coarsening: float = 1.0, growth: float = 1.25,
 ) -> tuple[Mesh, np.ndarray]:
     """Closed gripper: spherical cap (with its polar valve region) plus the flat film at
     its base, sharing the base ring nodes (the crease).
+
+    ``coarsening`` > 1 grades both parts away from the equator (``dome_mesh`` and
+    ``disk_mesh`` with the same ``coarsening`` and ``growth``; ``n_merid``, ``n_film``
+    and ``grading`` are then not used): ``n_circ`` nodes on the equator, cells that grow
+    towards the pole and the film centre up to ``coarsening`` times the equator's.
 
     Returns ``(mesh, part)``: ``part`` (m,) is 0 for shell triangles and 1 for film
     triangles.  Node sets: ``valve``, ``equator`` (the shared ring), ``film_centre``.
     Normals point out of the cavity.
     """
-    dome = dome_mesh(R, theta, n_circ, n_merid, valve_angle, pole=True, grading=grading)
+    dome = dome_mesh(R, theta, n_circ, n_merid, valve_angle, pole=True, grading=grading,
+                     coarsening=coarsening, growth=growth)
     base = dome.node_sets["base"]
     zb = R * math.cos(theta)
     ang = np.arctan2(dome.points[base, 1], dome.points[base, 0])
     film = disk_mesh(R * math.sin(theta), n_circ, n_film, z=zb, normal_sign=-1.0,
-                     base_angles=np.mod(ang, 2 * math.pi))
+                     base_angles=np.mod(ang, 2 * math.pi), coarsening=coarsening,
+                     growth=growth)
     rim = film.node_sets["rim"]
     # renumber the film: its rim nodes become the dome's base nodes
     new = np.empty(film.n_points, np.int64)

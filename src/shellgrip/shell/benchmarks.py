@@ -210,7 +210,7 @@ def _axisym_disk_path(a: float, t: float, material, pressures: tuple, n_elements
 
 def film_disk_case(n_circ: int = 32, linear_deflection: float = 10.0,
                    n_rad: int | None = None, a: float = 0.025, t: float = 0.0012,
-                   material=None) -> dict:
+                   material=None, coarsening: float = 1.0, growth: float = 1.25) -> dict:
     """The gripper's film alone, at large deflection: a clamped flat disk of the film
     material under a dead pressure, 3D (``n_circ`` rim nodes, ``n_rad`` rings, default
     n_circ / 4 as in the gripper) against the axisymmetric solver on the same problem.
@@ -226,7 +226,8 @@ def film_disk_case(n_circ: int = 32, linear_deflection: float = 10.0,
     linear limit (1e-3 of the pressure) and the membrane stiffening, the axisymmetric
     volume over the linear plate's (``axisym_over_linear_plate``).  The axisymmetric path
     is checked against the linear plate, V = pi p a^6 / (192 D) (Timoshenko &
-    Woinowsky-Krieger section 62), in ``axisym_linear_error``.
+    Woinowsky-Krieger section 62), in ``axisym_linear_error``.  ``coarsening`` > 1: rings
+    graded away from the rim (:func:`shellgrip.mesh.disk_mesh`; ``n_rad`` not used).
     """
     from shellgrip.materials import ECOFLEX_00_30
     from shellgrip.shell.cavity import enclosed_volume
@@ -243,7 +244,9 @@ def film_disk_case(n_circ: int = 32, linear_deflection: float = 10.0,
     v_plate = math.pi * a**6 / (192.0 * D)  # volume per unit pressure, linear plate
 
     n_rad = n_rad or max(2, n_circ // 4)
-    mesh = disk_mesh(a, n_circ, n_rad)
+    mesh = disk_mesh(a, n_circ, n_rad, coarsening=coarsening, growth=growth)
+    if coarsening != 1.0:
+        n_rad = len(np.unique(np.round(np.hypot(*mesh.points[:, :2].T) / a, 9))) - 1
     model = ShellModel(mesh, material, t, Supports(clamped=mesh.node_sets["rim"]))
     steps = solve_load_steps(model, dead_pressure_load(model, p_end), list(factors))
     v3 = np.array([abs(enclosed_volume(mesh.points + model.displacements(d), mesh.triangles))

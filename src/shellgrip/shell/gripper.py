@@ -268,12 +268,21 @@ class GripperMesh:
         n_merid: node rings on the hemisphere between valve and equator.
         n_film: node rings on the film.
         grading: meridional spacing ratio pole side / equator side (> 1 refines the equator).
+        coarsening: > 1 grades both parts away from the equator instead
+            (:func:`shellgrip.mesh.gripper_mesh`; ``n_merid``, ``n_film`` and ``grading``
+            are then not used): cells of the equator's spacing there, growing by
+            ``growth`` per ring up to ``coarsening`` times that spacing.  The film's
+            clamped-rim error is set by the equator's node count (docs/deflation.md),
+            so this buys equator nodes without refining the rest.
+        growth: ring-to-ring spacing ratio of the graded layout.
     """
 
     n_circ: int = 32
     n_merid: int = 8
     n_film: int = 8
     grading: float = 1.0
+    coarsening: float = 1.0
+    growth: float = 1.25
 
     @classmethod
     def from_level(cls, n: int) -> GripperMesh:
@@ -291,8 +300,11 @@ class GripperMesh:
         return cls(int(n), max(2, n // 4), max(3, n // 4))
 
     def to_dict(self) -> dict:
-        return {"n_circ": self.n_circ, "n_merid": self.n_merid, "n_film": self.n_film,
-                "grading": self.grading}
+        out = {"n_circ": self.n_circ, "n_merid": self.n_merid, "n_film": self.n_film,
+               "grading": self.grading}
+        if self.coarsening != 1.0:
+            out.update(coarsening=self.coarsening, growth=self.growth)
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -568,7 +580,7 @@ def gripper_model(design, resolution: GripperMesh = GripperMesh(),
     ensure_x64()
     r = resolution
     mesh, part = gripper_mesh(design.R, design.theta, r.n_circ, r.n_merid, r.n_film,
-                              design.valve_angle, r.grading)
+                              design.valve_angle, r.grading, r.coarsening, r.growth)
     perfect = np.array(mesh.points)
     if imperfection is not None:
         w = np.asarray(imperfection, float)
