@@ -54,16 +54,18 @@ def test_drop_before_bifurcation_is_destructive():
 
 
 def test_higher_modes_are_destructive_only_when_the_film_clamps_the_edge():
-    # n = 8 at dVbar = -0.36 with the film 10 x as stiff as the shell's edge: destructive,
-    # certainty min(drop 1, clamp |10 - 5| / 5 = 1) = 1; with 2.5 x: constructive, clamp 0.5
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=10.0)
+    from shellgrip.sweep.screen import CLAMP_RATIO as K
+
+    # n = 8 at dVbar = -0.36 with the film's edge stiffness 2 K x the shell's: destructive,
+    # certainty min(drop 1, clamp |2 K - K| / K = 1) = 1; with K / 2: constructive, 0.5
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=2 * K)
     assert r.regime is Regime.DESTRUCTIVE and r.onset_method == "bifurcation n=8"
     assert r.certainty == pytest.approx(1.0) and "clamp" in r.reason
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=2.5)
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 8), clamp_ratio=K / 2)
     assert r.regime is Regime.CONSTRUCTIVE and r.certainty == pytest.approx(0.5)
     assert "free to take the two-lobe mode" in r.reason
     # next to the boundary: uncertain on either side
-    for kappa, regime in ((5.625, Regime.DESTRUCTIVE), (4.375, Regime.CONSTRUCTIVE)):
+    for kappa, regime in ((1.125 * K, Regime.DESTRUCTIVE), (0.875 * K, Regime.CONSTRUCTIVE)):
         r = screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 5), clamp_ratio=kappa)
         assert r.regime is regime and r.certainty == pytest.approx(0.125) and r.uncertain
     # the late-onset film rule is for the two-lobe mode only; the clamp rule for n >= 3
@@ -272,16 +274,16 @@ def test_latest_3d_result_of_a_design_supersedes(tmp_path):
 
 
 def test_3d_mesh_too_coarse_for_the_screens_mode(tmp_path):
-    # the screen's first bifurcation is n = 6 at hbar 0.03 and n = 3 at 0.04; N = 16 3D
-    # meshes represent waves up to n = 16 / 4 = 4, so the first 3D result is no check of
-    # the screen (the map keeps the screen there, marked) and the second one is
+    # the screen's first bifurcation is n = 6 at hbar 0.03 and n = 2 at 0.04; N = 16 3D
+    # meshes resolve waves up to n = 16 / 6, so the first 3D result is no check of the
+    # screen (the map keeps the screen there, marked) and the second one is
     from shellgrip.sweep import SweepStore
     from shellgrip.sweep.definition import Case, SweepSettings, design_spec
     from shellgrip.sweep.regime_map import map_points, plot_regime_map
     from shellgrip.sweep.screen import resolves_screen_mode, screen_agreement
 
     with SweepStore(tmp_path / "s.sqlite") as st:
-        for h, n in ((0.03, 6), (0.04, 3)):
+        for h, n in ((0.03, 6), (0.04, 2)):
             a = Case(design_spec(h, 0.05), SweepSettings(solver="axisym"))
             b = Case(design_spec(h, 0.05), SweepSettings(solver="shell"))
             st.add_cases([a, b])
@@ -306,7 +308,7 @@ def test_3d_mesh_too_coarse_for_the_screens_mode(tmp_path):
     assert m["regime_counts"]["destructive"] == 1 and m["regime_counts"]["constructive"] == 1
 
 
-def test_resolving_mesh_gives_four_nodes_per_screened_wave():
+def test_resolving_mesh_gives_six_nodes_per_screened_wave():
     from shellgrip.shell.gripper import GripperMesh
     from shellgrip.sweep.screen import DEFAULT_SHELL_MESH, resolving_mesh
 
@@ -315,13 +317,14 @@ def test_resolving_mesh_gives_four_nodes_per_screened_wave():
     def row(n):
         return {"details": {"first_bifurcation": None if n is None else {"n": n}}}
 
-    assert resolving_mesh(row(2), 16) == 16          # n = 2 needs 8 nodes
+    assert resolving_mesh(row(2), 16) == 16          # n = 2 needs 12 nodes
     assert resolving_mesh(row(None), 16) == 16       # no bifurcation: nothing to resolve
-    assert resolving_mesh(row(6), 16) == 24
-    assert resolving_mesh(row(7), None) is None      # default mesh (32) resolves n <= 8
-    assert resolving_mesh(row(9), None) == 36
-    assert resolving_mesh(row(17), 16) == 40         # capped: stays under-resolved
-    assert resolving_mesh(row(17), 16, max_mesh=48) == 48
+    assert resolving_mesh(row(6), 16) == 36
+    assert resolving_mesh(row(5), 16) == 32          # 30, rounded up to a multiple of 4
+    assert resolving_mesh(row(5), None) is None      # default mesh (32) resolves n <= 5
+    assert resolving_mesh(row(7), None) == 44
+    assert resolving_mesh(row(9), 16) == 48          # capped: stays under-resolved
+    assert resolving_mesh(row(17), 16, max_mesh=64) == 64
     assert resolving_mesh(row(17), 64) == 64         # never coarser than asked for
     with pytest.raises(ValueError, match="multiple of 4"):
         resolving_mesh(row(6), 16, max_mesh=42)
@@ -329,8 +332,8 @@ def test_resolving_mesh_gives_four_nodes_per_screened_wave():
 
 def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_path,
                                                                        monkeypatch):
-    # four screened designs, first bifurcation n = 6 and n = 9 (uncertain), n = 8 and
-    # n = 2 (drawn at random): the 3D stage asks for 24, 36, 32 and 16 equator nodes
+    # four screened designs, first bifurcation n = 5 and n = 7 (uncertain), n = 6 and
+    # n = 2 (drawn at random): the 3D stage asks for 32, 44, 36 and 16 equator nodes
     # (--shell-mesh 16) and runs the uncertain ones first, finest mesh first (longest
     # first: the map's wall time), then the random ones coarsest mesh first (most designs
     # done when stopped part way); with resolve_mode off all get 16
@@ -343,7 +346,7 @@ def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_pat
              for h in (0.02, 0.03, 0.06, 0.04)]
     with SweepStore(tmp_path / "s.sqlite") as st:
         st.add_cases(cases)
-        for c, n, unc in zip(cases, (8, 6, 2, 9), (0, 1, 0, 1), strict=True):
+        for c, n, unc in zip(cases, (6, 5, 2, 7), (0, 1, 0, 1), strict=True):
             st.record_result(c.key, {"key": c.key, "status": "done", "metrics": {
                 "regime": 2, "certainty": 0.1 if unc else 0.9, "uncertain": unc},
                 "details": {"first_bifurcation": {"n": n, "dVbar": -0.3}}}, attempts=1)
@@ -360,8 +363,8 @@ def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_pat
     monkeypatch.setattr(ex, "run_sweep", fake_run_sweep)
     defn = SweepDefinition(tuple(cases), "list")
     info = run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4)
-    assert sent[-1] == [(0.04, 36), (0.03, 24), (0.06, 16), (0.02, 32)]
-    assert info["meshes"] == {"16": 1, "24": 1, "32": 1, "36": 1}
+    assert sent[-1] == [(0.04, 44), (0.03, 32), (0.06, 16), (0.02, 36)]
+    assert info["meshes"] == {"16": 1, "32": 1, "36": 1, "44": 1}
     assert info["sent_to_3d"] == 4
     run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4,
                      resolve_mode=False)

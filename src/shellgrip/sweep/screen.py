@@ -5,8 +5,8 @@ exact until the shell leaves axisymmetry (the first non-axisymmetric bifurcation
 number n >= 1); after it the axisymmetric branch is no longer the one the gripper follows,
 and M_CF (an n = 2 measure) cannot be computed at all.  So the screen uses what the
 axisymmetric analysis does show, plus one closed-form stiffness ratio (screen-6, session
-9, with the constants refitted as screen-7 in session 10; the rules of screen-5 and
-earlier are in docs/sweep.md):
+9, with the constants refitted as screen-7 in session 10 and the clamp ratio refitted as
+screen-8 in session 18; the rules of screen-5 and earlier are in docs/sweep.md):
 
 1. **destructive candidate** -- the axisymmetric path itself drops in pressure before any
    non-axisymmetric bifurcation: M_DC of the curve up to the bifurcation (or the whole
@@ -105,13 +105,16 @@ class ScreenResult:
 
 
 #: film / shell radial edge stiffness (:func:`film_clamp_ratio`) from which a design whose
-#: first bifurcation has n >= 3 is a destructive candidate (rule 3).  Screen-7 (session 10)
-#: refitted it to the mode-resolving 3D runs of sessions 8-9 (in sample): constructive up
-#: to kappa 4.78 with M_DC <= 0.10 ((0.024, 0.06 .. 0.07), (0.0303, 0.085)), destructive
-#: from 5.12 ((0.024, 0.075), M_DC 0.152); 5 lies between.  Above it three constructive
-#: runs sit just under the M_DC threshold (kappa 7.6, 9.2, 15.8; M_DC 0.124-0.141).  An
-#: approximation, not a derived bound.
-CLAMP_RATIO = 5.0
+#: first bifurcation has n >= 3 is a destructive candidate (rule 3).  Screen-8 (session
+#: 18) refitted it to 3D runs on meshes finer than four nodes per wave (in sample,
+#: docs/sweep.md, session 18; hbar 0.018-0.043): constructive up to kappa 1.44,
+#: destructive from 2.70 on (M_DC 0.19-0.45), and all three classes between -- D at 1.93,
+#: 2.56, 2.85; film deformation (M_DC 0.10-0.13, no ovalisation) at 1.71, 1.99, 2.53; C
+#: at 2.28.  2.1 is the middle of that zone, so the default uncertain margin 0.25
+#: (kappa 1.58-2.63) sends the whole zone to 3D.  Screen-7's 5.0 was fitted to runs at
+#: four nodes per wave, which in this band do not snap.  An approximation, not a derived
+#: bound.
+CLAMP_RATIO = 2.1
 
 #: |dVbar| of a first n = 2 bifurcation beyond which the screen expects film deformation
 #: (rule 2): too little stroke is left for the two-lobe mode to ovalise the equator past the
@@ -304,18 +307,20 @@ def _design_key(row) -> tuple[float, float]:
     return (round(row["hbar"], 12), round(row["tbar"], 12))
 
 
-#: equator nodes per circumferential wave a 3D mesh needs to represent a mode (a rule of
-#: thumb for linear triangles, an approximation: fewer nodes alias the wave or stiffen it).
-#: Enough to carry the mode, not to converge the regime: thin designs (n = 5-9) checked
-#: at 4 n snap only on finer meshes, where their M_DC keeps growing up to N = 56 at
-#: least (docs/sweep.md, session 17)
-NODES_PER_WAVE = 4
+#: equator nodes per circumferential wave a 3D mesh needs for the regime of a design whose
+#: first mode has n waves (a rule of thumb for linear triangles, an approximation).  Four
+#: carry the mode but stiffen it: thin designs (n = 5-9) checked at 4 n ended constructive
+#: and snapped one mesh step finer (docs/sweep.md, sessions 17-18); from 5.1 to 7.3 nodes
+#: per wave every such pair gave the class of its finest mesh.  Their M_DC still grows with
+#: the mesh (0.26, 0.37, 0.44 at N = 40, 48, 56 for (0.0177, 0.06)): the class, not M_DC,
+#: is what this resolves.
+NODES_PER_WAVE = 6
 
 
-#: the finest 3D mesh (equator nodes) :func:`resolving_mesh` chooses on its own: N = 40 is
-#: 2799 DOFs, about 4 minutes for the default design's whole stroke on one core of the
-#: development box (docs/deflation.md); n > 10 stays under-resolved at this cap
-MAX_RESOLVING_MESH = 40
+#: the finest 3D mesh (equator nodes) :func:`resolving_mesh` chooses on its own: N = 48 is
+#: about 4000 DOFs, 5-15 minutes for a thin design's whole stroke on one core of the
+#: development box (docs/sweep.md, session 17); n > 8 stays under-resolved at this cap
+MAX_RESOLVING_MESH = 48
 
 #: equator nodes of the 3D default mesh (``shellgrip.shell.gripper.GripperMesh()``)
 DEFAULT_SHELL_MESH = 32
@@ -326,17 +331,18 @@ def resolving_mesh(screen_row, base: int | None = None,
     """The 3D mesh (equator nodes) to check a screened design with: ``base`` (None: the
     3D default mesh, :data:`DEFAULT_SHELL_MESH` nodes) unless the screen's first
     bifurcation mode n needs more (:data:`NODES_PER_WAVE` nodes per wave, see
-    :func:`resolves_screen_mode`), then ``NODES_PER_WAVE * n`` capped at ``max_mesh``
-    (a design whose mode needs more stays under-resolved, and the agreement tally says
-    so).  Returns ``base`` itself where it already resolves the mode or the screen found
-    no bifurcation."""
+    :func:`resolves_screen_mode`), then ``NODES_PER_WAVE * n`` rounded up to a multiple
+    of 4 and capped at ``max_mesh`` (a design whose mode needs more stays under-resolved,
+    and the agreement tally says so).  Returns ``base`` itself where it already resolves
+    the mode or the screen found no bifurcation."""
     if max_mesh < 8 or max_mesh % 4:
         raise ValueError(f"max_mesh must be a multiple of 4 and >= 8, got {max_mesh}")
     n = (_json(screen_row["details"]).get("first_bifurcation") or {}).get("n")
     have = DEFAULT_SHELL_MESH if base is None else int(base)
     if n is None or int(n) * NODES_PER_WAVE <= have:
         return base
-    return max(have, min(int(n) * NODES_PER_WAVE, max_mesh))
+    need = 4 * math.ceil(int(n) * NODES_PER_WAVE / 4)
+    return max(have, min(need, max_mesh))
 
 
 def _json(text) -> dict:
