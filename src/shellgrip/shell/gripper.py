@@ -271,9 +271,11 @@ class GripperMesh:
         coarsening: > 1 grades both parts away from the equator instead
             (:func:`shellgrip.mesh.gripper_mesh`; ``n_merid``, ``n_film`` and ``grading``
             are then not used): cells of the equator's spacing there, growing by
-            ``growth`` per ring up to ``coarsening`` times that spacing.  The film's
-            clamped-rim error is set by the equator's node count (docs/deflation.md),
-            so this buys equator nodes without refining the rest.
+            ``growth`` per ring up to ``coarsening`` times that spacing: equator nodes
+            without refining the rest.  Measured (docs/deflation.md, session 18): closer
+            to the axisymmetric pre-buckling pressure in the membrane regime for the
+            DOFs than uniform meshes, not in the plate regime (the film's interior
+            matters there).
         growth: ring-to-ring spacing ratio of the graded layout.
     """
 
