@@ -309,10 +309,15 @@ def test_3d_mesh_too_coarse_for_the_screens_mode(tmp_path):
 
 
 def test_resolving_mesh_gives_six_nodes_per_screened_wave():
+    import inspect
+
+    from shellgrip.cli.sweep import run_cmd
     from shellgrip.shell.gripper import GripperMesh
-    from shellgrip.sweep.screen import DEFAULT_SHELL_MESH, resolving_mesh
+    from shellgrip.sweep.screen import DEFAULT_SHELL_MESH, MAX_RESOLVING_MESH, resolving_mesh
 
     assert DEFAULT_SHELL_MESH == GripperMesh().n_circ
+    cli_default = inspect.signature(run_cmd).parameters["max_shell_mesh"].default.default
+    assert cli_default == MAX_RESOLVING_MESH
 
     def row(n):
         return {"details": {"first_bifurcation": None if n is None else {"n": n}}}

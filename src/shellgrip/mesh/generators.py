@@ -332,7 +332,6 @@ def disk_mesh(
         r = radius - _edge_graded(radius, s_rim, coarsening * s_rim, growth)[::-1]
         counts = _counts_from_spacing(r, _local_spacing(r), 0.5 * math.pi, 6, ring_multiple)
         r, counts = r[1:], counts[1:]
-        r[-1] = radius
     else:
         r = _graded(0.0, radius, n_rad, grading)[1:]
         counts = _ring_counts(r, n_circ, 6, ring_multiple)

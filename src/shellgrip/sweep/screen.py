@@ -320,6 +320,7 @@ NODES_PER_WAVE = 6
 #: the finest 3D mesh (equator nodes) :func:`resolving_mesh` chooses on its own: N = 48 is
 #: about 4000 DOFs, 5-15 minutes for a thin design's whole stroke on one core of the
 #: development box (docs/sweep.md, session 17); n > 8 stays under-resolved at this cap
+#: (also the default of ``shellgrip sweep run --max-shell-mesh``)
 MAX_RESOLVING_MESH = 48
 
 #: equator nodes of the 3D default mesh (``shellgrip.shell.gripper.GripperMesh()``)
