@@ -108,8 +108,8 @@ class ScreenResult:
 #: first bifurcation has n >= 3 is a destructive candidate (rule 3).  Screen-8 (session
 #: 18) refitted it to 3D runs on meshes finer than four nodes per wave (in sample,
 #: docs/sweep.md, session 18; hbar 0.018-0.043): constructive up to kappa 1.44,
-#: destructive from 2.70 on (M_DC 0.19-0.45), and all three classes between -- D at 1.93,
-#: 2.56, 2.85; film deformation (M_DC 0.10-0.13, no ovalisation) at 1.71, 1.99, 2.53; C
+#: destructive from 2.70 on (M_DC 0.18-0.45), and all three classes between -- D at 1.93
+#: and 2.56; film deformation (M_DC 0.10-0.13, no ovalisation) at 1.71, 1.99, 2.53; C
 #: at 2.28.  2.1 is the middle of that zone, so the default uncertain margin 0.25
 #: (kappa 1.58-2.63) sends the whole zone to 3D.  Screen-7's 5.0 was fitted to runs at
 #: four nodes per wave, which in this band do not snap.  An approximation, not a derived
