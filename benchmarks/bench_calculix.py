@@ -196,13 +196,21 @@ def main() -> None:
     ref3b = {ld: _interp_3b(args.hbar, ld) for ld in ("dead", "follower")}
     print(f"#3b interpolated to hbar = {args.hbar}: dead {ref3b['dead']:.4f}, follower "
           f"{ref3b['follower']:.4f}")
+    # the second method: shellgrip's axisymmetric solver on the same dome (n = 2 exact
+    # around the axis; 160 meridian elements, converged to 1e-6)
+    from shellgrip.analysis.buckle import buckle
+
+    ax = {ld: buckle(dome, solver="axisym", load=ld, harmonics=[2], modes=1,
+                     mesh=160).lowest["P_norm"] for ld in ("dead", "follower")}
+    print(f"axisymmetric solver, same dome: dead {ax['dead']:.6f}, follower "
+          f"{ax['follower']:.6f}")
     print(f"{'solver':24s} {'mesh':>14s} {'DOFs':>8s} {'P_c/(E hbar^3)':>15s} "
-          f"{'vs finest':>9s} {'vs #3b':>8s} {'wall_s':>7s} {'cpu_s':>7s}")
+          f"{'vs finest':>9s} {'vs #3b':>8s} {'vs axisym':>9s} {'wall_s':>7s} {'cpu_s':>7s}")
     for solver, mesh, nd, p, wall, cpu in rows:
-        err = p / finest[solver] - 1
-        e3 = p / ref3b["follower" if "follower" in solver else "dead"] - 1
+        ld = "follower" if "follower" in solver else "dead"
+        err, e3, ea = p / finest[solver] - 1, p / ref3b[ld] - 1, p / ax[ld] - 1
         print(f"{solver:24s} {mesh:>14s} {nd:8d} {p:15.5f} {100 * err:+8.2f}% "
-              f"{100 * e3:+7.2f}% {wall:7.2f} {cpu:7.2f}")
+              f"{100 * e3:+7.2f}% {100 * ea:+8.2f}% {wall:7.2f} {cpu:7.2f}")
 
 
 def _interp_3b(hbar: float, load: str) -> float:
