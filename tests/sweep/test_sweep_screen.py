@@ -157,6 +157,19 @@ def test_screen_agreement_counts_and_groups(tmp_path):
     assert (g["certain"]["compared"], g["certain"]["agree"], g["certain"]["undetermined"]) \
         == (1, 1, 1)
     assert (g["random"]["compared"], g["random"]["agree"], g["random"]["drawn"]) == (1, 1, 2)
+    # the map shows 3D's class for the uncertain (0.05, 0.05), so with it drawn the map
+    # agrees on two of the three though the screen does on one
+    (tmp_path / "again").mkdir()
+    st = _stored(tmp_path / "again", [
+        (0.02, 0.05, "axisym", "done", 1, False), (0.02, 0.05, "shell", "done", 2, None),
+        (0.05, 0.05, "axisym", "done", 2, True), (0.05, 0.05, "shell", "done", 1, None),
+        (0.08, 0.01, "axisym", "done", 3, False), (0.08, 0.01, "shell", "done", 3, None),
+    ])
+    g = screen_agreement(st, keys_random=[(0.02, 0.05), (0.05, 0.05), (0.08, 0.01)])["groups"]
+    st.close()
+    assert (g["random"]["compared"], g["random"]["agree"]) == (3, 1)
+    assert (g["random_map"]["compared"], g["random_map"]["agree"]) == (3, 2)
+    assert g["random_map"]["fraction"] == 2 / 3
 
 
 def test_screen_check_cases_draw_is_seeded_and_includes_uncertain(tmp_path):
@@ -371,6 +384,8 @@ def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_pat
     assert sent[-1] == [(0.04, 44), (0.03, 32), (0.06, 16), (0.02, 36)]
     assert info["meshes"] == {"16": 1, "32": 1, "36": 1, "44": 1}
     assert info["sent_to_3d"] == 4
+    if info["shell_available"]:  # nothing recorded in 3D (the run is faked): 0 of 0
+        assert "random check the screen agrees on 0 of 0, the map on 0 of 0" in info["message"]
     run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4,
                      resolve_mode=False)
     assert sorted(sent[-1][:2]) == [(0.03, 16), (0.04, 16)]

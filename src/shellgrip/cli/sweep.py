@@ -293,6 +293,9 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
         + f" sent to 3D, {rep.computed} computed, {rep.failed} stopped or failed; "
         f"screen agrees with 3D on {agr['agree']} of {agr['compared']} "
         f"({agr['undetermined']} undetermined in 3D)"
+        + ("; on the random check the screen agrees on {agree} of {compared}".format(
+            **agr["groups"]["random"]) + ", the map on {agree} of {compared}".format(
+            **agr["groups"]["random_map"]) if drawn and "random" in agr["groups"] else "")
         if ok else
         f"screen: {len(unc)} uncertain design(s) need 3D, but 3D deflation is not available: "
         f"{reason}; they are recorded as 'unavailable' and a later run computes them")

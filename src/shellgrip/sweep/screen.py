@@ -397,10 +397,12 @@ def screen_agreement(store, keys_random=None) -> dict:
         {"compared", "agree", "fraction", "undetermined", "confusion"
         {screen regime name: {3D regime name: count}}, "disagreements" [{hbar, tbar,
         screen, shell, certainty, mode_resolved}], "groups" {"uncertain" | "certain" |
-        "mode_resolved" | "mode_under_resolved" | "random" | "random_mode_resolved":
-        {compared, agree, fraction, undetermined}} (``mode_resolved``: the 3D mesh can
-        represent the screen's first bifurcation mode, :func:`resolves_screen_mode`, or
-        there is none), "provisional" {n, agree, final
+        "mode_resolved" | "mode_under_resolved" | "random" | "random_mode_resolved" |
+        "random_map": {compared, agree, fraction, undetermined}} (``mode_resolved``: the
+        3D mesh can represent the screen's first bifurcation mode,
+        :func:`resolves_screen_mode`, or there is none; ``random_map``: the screened
+        map's accuracy on the random subset -- a design the screen calls uncertain shows
+        its 3D class on the map, so it agrees there by construction), "provisional" {n, agree, final
         (provisional destructive calls, which cannot change), by_design [{hbar, tbar,
         screen, shell, dVbar_end, final}]}} -- ``fraction`` is None with nothing compared;
         "random" only when a random subset is known.
@@ -460,6 +462,15 @@ def screen_agreement(store, keys_random=None) -> dict:
         groups["random"]["drawn"] = len(rand)
         groups["random_mode_resolved"] = tally([k for k in both if k in rand
                                                 and resolved[k] is not False])
+        # the map's accuracy on the random subset: the map shows the 3D class where the
+        # screen is uncertain (so those agree by construction) and the screen's elsewhere
+        rm = tally([k for k in both if k in rand and not screen[k]["uncertain"]])
+        n_unc = sum(1 for k in both if k in rand and screen[k]["uncertain"]
+                    and shell[k]["status"] == "done" and shell[k]["regime"] is not None)
+        rm["compared"] += n_unc
+        rm["agree"] += n_unc
+        rm["fraction"] = rm["agree"] / rm["compared"] if rm["compared"] else None
+        groups["random_map"] = rm
     prov = []
     for k in both:
         s3 = shell[k]
