@@ -48,6 +48,18 @@ def test_free_hemisphere_n2_against_sanders_koiter(load):
     assert r.passed, r.to_dict()
 
 
+@pytest.mark.parametrize("hbar", [0.02, 0.1])
+def test_free_hemisphere_n2_against_the_axisymmetric_solver(hbar):
+    """Issue 4's free-dome check, light version: follower n = 2 at 32 base nodes within 2 %
+    of the axisymmetric solver (measured +0.30 % at hbar 0.02, +1.57 % at 0.1), and 24 ->
+    32 base nodes changing it by < 2 % (-1.24 %, +1.50 %); the full suite runs 64 -> 96."""
+    rows = b.free_dome_axisym_case(hbar, "follower", n_circ=32, coarser=24)
+    assert [r.mesh for r in rows] == ["32 base nodes", "24 base nodes"]
+    assert rows[1].reference == rows[0].result  # the refinement row compares the two meshes
+    for r in rows:
+        assert r.passed, r.to_dict()
+
+
 def test_cantilever_end_shear_large_deflection():
     """Sze et al. 2004 cantilever, P_max = 4: tip -u = 3.287, w = 6.698 (VERIFICATION.md
     #8), within 1 % on 16x2 elements and 6 load steps (measured -0.12 % / +0.05 %)."""

@@ -302,6 +302,43 @@ def free_dome_case(hbar: float = 0.01, load: str = "follower", n_circ: int = 32,
                            time.perf_counter() - t0)
 
 
+def free_dome_axisym_case(hbar: float = 0.02, load: str = "follower", n_circ: int = 96,
+                          coarser: int | None = None,
+                          tolerance: float = 0.02) -> list[BenchmarkResult]:
+    """Issue 4's free-dome check: the lowest n = 2 buckling pressure of the free
+    hemisphere against the axisymmetric solver's n = 2 value (the second method: the
+    same materials, exact around the axis; 80 meridian elements, converged to 1e-6), and
+    how much refining from ``coarser`` to ``n_circ`` base nodes changes it.
+
+    Returns two rows: the 3D value at ``n_circ`` against the axisymmetric one, and the 3D
+    value at ``coarser`` (default 2/3 of ``n_circ``, a multiple of 4) against the one at
+    ``n_circ``; both with ``tolerance`` (the issue's 2 %).
+    """
+    from shellgrip.analysis.buckle import buckle
+    from shellgrip.design import Dome
+    from shellgrip.shell.buckling import DomeMeshSpec, buckle_dome
+
+    if coarser is None:
+        coarser = max(8, 4 * round(n_circ / 6))
+    t0 = time.perf_counter()
+    dome = Dome.from_normalized(hbar, math.pi / 2)
+    ref = buckle(dome, solver="axisym", load=load, harmonics=[2], modes=1,
+                 mesh=80).lowest["P_norm"]
+    rows = []
+    for nc in (n_circ, coarser):
+        r = buckle_dome(dome, load=load, modes=4, mesh=DomeMeshSpec(nc))
+        rows.append((nc, r, r.lowest_by_n.get(2, math.nan), time.perf_counter()))
+    (nf, rf, vf, tf), (nco, rc, vc, tc) = rows
+    return [
+        BenchmarkResult(f"free hemisphere n=2 vs axisym solver, hbar={hbar}, {load}",
+                        float(ref), float(vf), tolerance, f"{nf} base nodes", rf.n_nodes,
+                        rf.ndof, tf - t0),
+        BenchmarkResult(f"free hemisphere n=2 refinement {nco} -> {nf}, hbar={hbar}, {load}",
+                        float(vf), float(vc), tolerance, f"{nco} base nodes", rc.n_nodes,
+                        rc.ndof, tc - tf),
+    ]
+
+
 def _reference_at(lam_end: float, table: dict):
     """The reference values tabulated at load factor ``lam_end`` (a key of ``table``)."""
     for lam, ref in table.items():
@@ -323,6 +360,7 @@ def suite_jobs(quick: bool = True) -> list[tuple]:
             (pinched_cylinder_case, dict(n=16, tolerance=0.12)),
             (free_dome_case, dict(hbar=0.01, load="follower", n_circ=32)),
             (free_dome_case, dict(hbar=0.01, load="dead", n_circ=32)),
+            (free_dome_axisym_case, dict(hbar=0.02, load="follower", n_circ=32, coarser=24)),
             (cantilever_case, dict(nx=16, ny=2, steps=6)),
             (pullout_cylinder_case, dict(n_circ=12, n_len=8)),
             (slit_annulus_case, dict(n_r=6, n_c=30, tolerance=0.07)),
@@ -345,7 +383,9 @@ def suite_jobs(quick: bool = True) -> list[tuple]:
             (gent_balloon_case, dict(level=3)),
             (gent_balloon_pressure_case, dict(level=2)),
         ] + [(free_dome_case, dict(hbar=hb, load=ld, n_circ=96))
-             for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")]
+             for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")] \
+          + [(free_dome_axisym_case, dict(hbar=hb, load=ld, n_circ=96))
+             for hb in (0.01, 0.02, 0.05, 0.1) for ld in ("follower", "dead")]
     return [(f"{f.__name__}({', '.join(f'{k}={v!r}' for k, v in kw.items())})", f, kw)
             for f, kw in jobs]
 
