@@ -164,11 +164,15 @@ def test_screen_agreement_counts_and_groups(tmp_path):
         (0.02, 0.05, "axisym", "done", 1, False), (0.02, 0.05, "shell", "done", 2, None),
         (0.05, 0.05, "axisym", "done", 2, True), (0.05, 0.05, "shell", "done", 1, None),
         (0.08, 0.01, "axisym", "done", 3, False), (0.08, 0.01, "shell", "done", 3, None),
+        (0.09, 0.02, "axisym", "done", 3, True), (0.09, 0.02, "shell", "failed", None, None),
     ])
-    g = screen_agreement(st, keys_random=[(0.02, 0.05), (0.05, 0.05), (0.08, 0.01)])["groups"]
+    g = screen_agreement(st, keys_random=[(0.02, 0.05), (0.05, 0.05), (0.08, 0.01),
+                                          (0.09, 0.02)])["groups"]
     st.close()
     assert (g["random"]["compared"], g["random"]["agree"]) == (3, 1)
     assert (g["random_map"]["compared"], g["random_map"]["agree"]) == (3, 2)
+    # an uncertain design whose 3D run stopped has no class on the map either
+    assert g["random"]["undetermined"] == g["random_map"]["undetermined"] == 1
     assert g["random_map"]["fraction"] == 2 / 3
 
 

@@ -465,10 +465,10 @@ def screen_agreement(store, keys_random=None) -> dict:
         # the map's accuracy on the random subset: the map shows the 3D class where the
         # screen is uncertain (so those agree by construction) and the screen's elsewhere
         rm = tally([k for k in both if k in rand and not screen[k]["uncertain"]])
-        n_unc = sum(1 for k in both if k in rand and screen[k]["uncertain"]
-                    and shell[k]["status"] == "done" and shell[k]["regime"] is not None)
-        rm["compared"] += n_unc
-        rm["agree"] += n_unc
+        unc3 = tally([k for k in both if k in rand and screen[k]["uncertain"]])
+        rm["compared"] += unc3["compared"]
+        rm["agree"] += unc3["compared"]
+        rm["undetermined"] += unc3["undetermined"]
         rm["fraction"] = rm["agree"] / rm["compared"] if rm["compared"] else None
         groups["random_map"] = rm
     prov = []
