@@ -388,8 +388,8 @@ def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_pat
     assert sent[-1] == [(0.04, 44), (0.03, 32), (0.06, 16), (0.02, 36)]
     assert info["meshes"] == {"16": 1, "32": 1, "36": 1, "44": 1}
     assert info["sent_to_3d"] == 4
-    if info["shell_available"]:  # nothing recorded in 3D (the run is faked): 0 of 0
-        assert "random check the screen agrees on 0 of 0, the map on 0 of 0" in info["message"]
+    # nothing recorded in 3D (the run is faked): 0 of 0
+    assert "random check the screen agrees on 0 of 0, the map on 0 of 0" in info["message"]
     run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4,
                      resolve_mode=False)
     assert sorted(sent[-1][:2]) == [(0.03, 16), (0.04, 16)]
