@@ -287,15 +287,18 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     with SweepStore(store, readonly=True) as st:
         info["agreement"] = screen_agreement(st)
     agr = info["agreement"]
+    rand_note = ""
+    if drawn and "random" in agr["groups"]:
+        r, m = agr["groups"]["random"], agr["groups"]["random_map"]
+        rand_note = (f"; on the random check the screen agrees on {r['agree']} of "
+                     f"{r['compared']}, the map on {m['agree']} of {m['compared']}")
     info["message"] = (
         f"screen: {len(unc)} uncertain design(s)"
         + (f" and {len(drawn)} random one(s)" if drawn else "")
         + f" sent to 3D, {rep.computed} computed, {rep.failed} stopped or failed; "
         f"screen agrees with 3D on {agr['agree']} of {agr['compared']} "
         f"({agr['undetermined']} undetermined in 3D)"
-        + ("; on the random check the screen agrees on {agree} of {compared}".format(
-            **agr["groups"]["random"]) + ", the map on {agree} of {compared}".format(
-            **agr["groups"]["random_map"]) if drawn and "random" in agr["groups"] else "")
+        + rand_note
         if ok else
         f"screen: {len(unc)} uncertain design(s) need 3D, but 3D deflation is not available: "
         f"{reason}; they are recorded as 'unavailable' and a later run computes them")

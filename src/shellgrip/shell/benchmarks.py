@@ -324,18 +324,19 @@ def free_dome_axisym_case(hbar: float = 0.02, load: str = "follower", n_circ: in
     dome = Dome.from_normalized(hbar, math.pi / 2)
     ref = buckle(dome, solver="axisym", load=load, harmonics=[2], modes=1,
                  mesh=80).lowest["P_norm"]
-    rows = []
-    for nc in (n_circ, coarser):
-        r = buckle_dome(dome, load=load, modes=4, mesh=DomeMeshSpec(nc))
-        rows.append((nc, r, r.lowest_by_n.get(2, math.nan), time.perf_counter()))
-    (nf, rf, vf, tf), (nco, rc, vc, tc) = rows
+    fine = buckle_dome(dome, load=load, modes=4, mesh=DomeMeshSpec(n_circ))
+    t1 = time.perf_counter()
+    coarse = buckle_dome(dome, load=load, modes=4, mesh=DomeMeshSpec(coarser))
+    t2 = time.perf_counter()
+    v_fine = float(fine.lowest_by_n.get(2, math.nan))
+    v_coarse = float(coarse.lowest_by_n.get(2, math.nan))
     return [
         BenchmarkResult(f"free hemisphere n=2 vs axisym solver, hbar={hbar}, {load}",
-                        float(ref), float(vf), tolerance, f"{nf} base nodes", rf.n_nodes,
-                        rf.ndof, tf - t0),
-        BenchmarkResult(f"free hemisphere n=2 refinement {nco} -> {nf}, hbar={hbar}, {load}",
-                        float(vf), float(vc), tolerance, f"{nco} base nodes", rc.n_nodes,
-                        rc.ndof, tc - tf),
+                        float(ref), v_fine, tolerance, f"{n_circ} base nodes", fine.n_nodes,
+                        fine.ndof, t1 - t0),
+        BenchmarkResult(f"free hemisphere n=2 refinement {coarser} -> {n_circ}, hbar={hbar}, "
+                        f"{load}", v_fine, v_coarse, tolerance, f"{coarser} base nodes",
+                        coarse.n_nodes, coarse.ndof, t2 - t1),
     ]
 
 

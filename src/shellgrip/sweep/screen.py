@@ -402,9 +402,10 @@ def screen_agreement(store, keys_random=None) -> dict:
         3D mesh can represent the screen's first bifurcation mode,
         :func:`resolves_screen_mode`, or there is none; ``random_map``: the screened
         map's accuracy on the random subset -- a design the screen calls uncertain shows
-        its 3D class on the map, so it agrees there by construction), "provisional" {n, agree, final
-        (provisional destructive calls, which cannot change), by_design [{hbar, tbar,
-        screen, shell, dVbar_end, final}]}} -- ``fraction`` is None with nothing compared;
+        its 3D class on the map, so it agrees there by construction), "provisional" {n,
+        agree, final (provisional destructive calls, which cannot change), by_design
+        [{hbar, tbar, screen, shell, dVbar_end, final}]}} -- ``fraction`` is None with
+        nothing compared;
         "random" only when a random subset is known.
     """
     screen, shell = {}, {}
