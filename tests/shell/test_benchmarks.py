@@ -58,6 +58,11 @@ def test_free_hemisphere_n2_against_the_axisymmetric_solver(hbar):
     assert rows[1].reference == rows[0].result  # the refinement row compares the two meshes
     for r in rows:
         assert r.passed, r.to_dict()
+    if hbar == 0.1:  # the #3b row on the same mesh reuses the solve (the full suite's case)
+        hits = b._free_dome_n2.cache_info().hits
+        again = b.free_dome_case(hbar, "follower", n_circ=32)
+        assert b._free_dome_n2.cache_info().hits == hits + 1
+        assert again.result == rows[0].result and again.ndof == rows[0].ndof
 
 
 def test_cantilever_end_shear_large_deflection():

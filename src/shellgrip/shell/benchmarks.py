@@ -288,18 +288,28 @@ def free_dome_case(hbar: float = 0.01, load: str = "follower", n_circ: int = 32,
     Tolerance: 2 % at hbar <= 0.01 and 5 % at 0.05-0.1 (the O(hbar) difference between a
     finite-strain 3D model and linear Sanders-Koiter theory that #3b anticipates).
     """
+    ref = FREE_DOME_N2_REF[(hbar, load)]
+    tol = tolerance if tolerance is not None else (0.02 if hbar <= 0.01 else 0.05)
+    value, n_nodes, ndof, seconds = _free_dome_n2(hbar, load, n_circ)
+    return BenchmarkResult(f"#3b free hemisphere n=2, hbar={hbar}, {load}", ref, value,
+                           tol, f"{n_circ} base nodes", n_nodes, ndof, seconds)
+
+
+@functools.lru_cache(maxsize=8)
+def _free_dome_n2(hbar: float, load: str, n_circ: int) -> tuple[float, int, int, float]:
+    """(lowest n = 2 P_c / (E hbar^3), nodes, DOFs, seconds of the solve) of the free
+    hemisphere on ``n_circ`` base nodes, 4 modes.  Cached: the full suite asks for the
+    same 96-node solves in :func:`free_dome_case` and :func:`free_dome_axisym_case`,
+    and the second asker's row reports the time of the solve it reuses (so a sum of the
+    rows' seconds counts that solve twice)."""
     from shellgrip.design import Dome
     from shellgrip.shell.buckling import DomeMeshSpec, buckle_dome
 
     t0 = time.perf_counter()
-    ref = FREE_DOME_N2_REF[(hbar, load)]
-    tol = tolerance if tolerance is not None else (0.02 if hbar <= 0.01 else 0.05)
     r = buckle_dome(Dome.from_normalized(hbar, math.pi / 2), load=load, modes=4,
                     mesh=DomeMeshSpec(n_circ))
-    value = r.lowest_by_n.get(2, math.nan)
-    return BenchmarkResult(f"#3b free hemisphere n=2, hbar={hbar}, {load}", ref, float(value),
-                           tol, f"{n_circ} base nodes", r.n_nodes, r.ndof,
-                           time.perf_counter() - t0)
+    return (float(r.lowest_by_n.get(2, math.nan)), r.n_nodes, r.ndof,
+            time.perf_counter() - t0)
 
 
 def free_dome_axisym_case(hbar: float = 0.02, load: str = "follower", n_circ: int = 96,
@@ -316,27 +326,22 @@ def free_dome_axisym_case(hbar: float = 0.02, load: str = "follower", n_circ: in
     """
     from shellgrip.analysis.buckle import buckle
     from shellgrip.design import Dome
-    from shellgrip.shell.buckling import DomeMeshSpec, buckle_dome
 
     if coarser is None:
         coarser = max(8, 4 * round(n_circ / 6))
     t0 = time.perf_counter()
-    dome = Dome.from_normalized(hbar, math.pi / 2)
-    ref = buckle(dome, solver="axisym", load=load, harmonics=[2], modes=1,
-                 mesh=80).lowest["P_norm"]
-    fine = buckle_dome(dome, load=load, modes=4, mesh=DomeMeshSpec(n_circ))
-    t1 = time.perf_counter()
-    coarse = buckle_dome(dome, load=load, modes=4, mesh=DomeMeshSpec(coarser))
-    t2 = time.perf_counter()
-    v_fine = float(fine.lowest_by_n.get(2, math.nan))
-    v_coarse = float(coarse.lowest_by_n.get(2, math.nan))
+    ref = buckle(Dome.from_normalized(hbar, math.pi / 2), solver="axisym", load=load,
+                 harmonics=[2], modes=1, mesh=80).lowest["P_norm"]
+    t_ref = time.perf_counter() - t0
+    v_fine, nodes_fine, ndof_fine, s_fine = _free_dome_n2(hbar, load, n_circ)
+    v_coarse, nodes_coarse, ndof_coarse, s_coarse = _free_dome_n2(hbar, load, coarser)
     return [
         BenchmarkResult(f"free hemisphere n=2 vs axisym solver, hbar={hbar}, {load}",
-                        float(ref), v_fine, tolerance, f"{n_circ} base nodes", fine.n_nodes,
-                        fine.ndof, t1 - t0),
+                        float(ref), v_fine, tolerance, f"{n_circ} base nodes", nodes_fine,
+                        ndof_fine, t_ref + s_fine),
         BenchmarkResult(f"free hemisphere n=2 refinement {coarser} -> {n_circ}, hbar={hbar}, "
                         f"{load}", v_fine, v_coarse, tolerance, f"{coarser} base nodes",
-                        coarse.n_nodes, coarse.ndof, t2 - t1),
+                        nodes_coarse, ndof_coarse, s_coarse),
     ]
 
 
