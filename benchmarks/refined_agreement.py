@@ -1,0 +1,89 @@
+"""The screen's random check against the finest 3D result per design (session 20).
+
+    python benchmarks/refined_agreement.py STORE [EXTRA_STORE ...]
+
+STORE is a screened sweep store with a recorded random draw (``--check-random``); each
+EXTRA_STORE holds 3D reruns of some of its designs on other meshes, e.g.
+
+    shellgrip sweep run --design 0.0747,0.04 --design ... --solver shell --mesh 32 \
+        --store finer.sqlite
+
+For every drawn design this prints the screen's class, the 3D class on the check mesh
+(the coarsest 3D mesh found for it) and on the finest, and counts the agreement of the
+screen and of the screened map (an uncertain design shows its 3D class) against each.
+A 3D run that stopped before the end of the stroke is not counted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+
+from shellgrip.sweep.store import SweepStore
+
+
+def _rows(path: str) -> tuple[list[dict], list[tuple[float, float]] | None]:
+    """The store's case rows and its recorded random draw (None if it has none)."""
+    with SweepStore(path, readonly=True) as st:
+        check = st.get_meta("screen_check")
+        rows = [dict(r) for r in st.rows()]
+    draw = None if check is None else [(round(h, 4), round(t, 4))
+                                       for h, t in check["designs"]]
+    return rows, draw
+
+
+def _mf(v) -> str:
+    return "" if v is None else f"{v:.3f}"
+
+
+def _class(r: dict) -> str | None:
+    return r["regime_name"].split(" (")[0] if r["status"] == "done" else None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("store")
+    ap.add_argument("extra", nargs="*")
+    a = ap.parse_args()
+
+    main_rows, draw = _rows(a.store)
+    if draw is None:
+        raise SystemExit(f"{a.store} records no random draw (run the sweep with "
+                         f"--check-random)")
+    screen = {(round(r["hbar"], 4), round(r["tbar"], 4)): r
+              for r in main_rows if r["solver"] == "axisym" and r["status"] == "done"}
+    shell = defaultdict(list)
+    for rows in [main_rows] + [_rows(p)[0] for p in a.extra]:
+        for r in rows:
+            if r["solver"] == "shell" and r["status"] in ("done", "failed"):
+                r["N"] = json.loads(r["settings"])["mesh"]
+                shell[(round(r["hbar"], 4), round(r["tbar"], 4))].append(r)
+
+    print("| hbar | tbar | screen (certainty) | check N | 3D | finest N | 3D | M_DC | M_CF |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    counts = {k: [0, 0] for k in ("screen, check", "map, check", "screen, finest",
+                                  "map, finest")}
+    for key in sorted(draw):
+        s, runs = screen.get(key), shell.get(key)
+        if s is None or not runs:
+            continue
+        coarse, fine = min(runs, key=lambda r: r["N"]), max(runs, key=lambda r: r["N"])
+        scr, unc = s["regime_name"], bool(s["uncertain"])
+        for which, r in (("check", coarse), ("finest", fine)):
+            c = _class(r)
+            if c is not None:
+                for who, shown in (("screen", scr), ("map", c if unc else scr)):
+                    counts[f"{who}, {which}"][0] += shown == c
+                    counts[f"{who}, {which}"][1] += 1
+        note = ", uncertain" if unc else ""
+        print(f"| {key[0]} | {key[1]} | {scr} ({s['certainty']:.3f}{note}) | {coarse['N']} | "
+              f"{_class(coarse) or 'stopped'} | {fine['N']} | {_class(fine) or 'stopped'} | "
+              f"{_mf(fine['M_DC'])} | {_mf(fine['M_CF'])} |")
+    print()
+    for k, (agree, n) in counts.items():
+        print(f"{k}: {agree} of {n} ({100 * agree / max(n, 1):.1f} %)")
+
+
+if __name__ == "__main__":
+    main()
