@@ -49,6 +49,18 @@ def test_quasi_static_energy_ratio(short_run):
     assert np.all(late < 1e-3)
 
 
+def test_ovalisation_at_contact(short_run):
+    # the short run never touches: NaN; with a contact history that touches at the last
+    # increment it is the end-of-run M_CF, which _metrics computes on its own path
+    res, _ = short_run
+    assert np.isnan(res.M_CF_contact) and np.isnan(res.summary()["M_CF_contact"])
+    gap = np.ones(len(res.P))
+    gap[-1] = -1e-6
+    touched = replace(res, contact_gap=gap)
+    assert touched.contact_dVbar == res.dVbar[-1]
+    assert touched.M_CF_contact == pytest.approx(res.M_CF, rel=1e-12, abs=1e-15)
+
+
 def test_outputs_written(short_run):
     res, out = short_run
     rows = list(csv.DictReader(open(out / "curve.csv")))

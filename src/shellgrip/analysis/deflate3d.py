@@ -253,6 +253,19 @@ class Deflation3D:
         return float(self.dVbar[hit[0]]) if hit.size else math.nan
 
     @property
+    def M_CF_contact(self) -> float:
+        """M_CF at the first increment where the film touches the shell (NaN if it never
+        does): the ovalisation before the contact stage, which on thick designs presses the
+        equator round again late in the stroke, more so on finer meshes (docs/sweep.md,
+        session 20).  Reported beside M_CF; the classification uses M_CF (the end)."""
+        if self.contact_gap is None or not len(self.equator):
+            return math.nan
+        hit = np.flatnonzero(self.contact_gap <= 0)
+        if not hit.size:
+            return math.nan
+        return float(regimes.ovalisation(self.equator_reference, self.equator[hit[0]]).M_CF)
+
+    @property
     def cavity_closed(self) -> bool:
         """The run stopped with its film on the shell (:data:`CLOSED_FRACTION` of the film
         vertices within :data:`ON_SHELL_GAP` of contact): the cavity has closed."""
@@ -278,7 +291,7 @@ class Deflation3D:
             "onset_method": self.onset.method,
             "onset_nonaxisym_dVbar": self.onset_nonaxisym_dVbar,
             "stability_lost_dVbar": self.stability_lost_dVbar,
-            "contact_dVbar": self.contact_dVbar,
+            "contact_dVbar": self.contact_dVbar, "M_CF_contact": self.M_CF_contact,
             "film_on_shell_end": (float(self.film_on_shell[-1]) if self.film_on_shell is not
                                   None and self.film_on_shell.size else math.nan),
             "cavity_closed": self.cavity_closed,
