@@ -20,16 +20,25 @@ import argparse
 import json
 from collections import defaultdict
 
+from shellgrip.analysis.regimes import Regime
+from shellgrip.sweep.screen import CHECK_META
 from shellgrip.sweep.store import SweepStore
+
+#: designs are matched on 4 decimals, so hand-typed reruns (``--design 0.0747,0.04``) find
+#: the grid's 0.0746666666667 (grid spacings here are 0.005 and more)
+DIGITS = 4
+
+
+def _key(h: float, t: float) -> tuple[float, float]:
+    return round(h, DIGITS), round(t, DIGITS)
 
 
 def _rows(path: str) -> tuple[list[dict], list[tuple[float, float]] | None]:
     """The store's case rows and its recorded random draw (None if it has none)."""
     with SweepStore(path, readonly=True) as st:
-        check = st.get_meta("screen_check")
+        check = st.get_meta(CHECK_META)
         rows = [dict(r) for r in st.rows()]
-    draw = None if check is None else [(round(h, 4), round(t, 4))
-                                       for h, t in check["designs"]]
+    draw = None if check is None else [_key(h, t) for h, t in check["designs"]]
     return rows, draw
 
 
@@ -37,8 +46,13 @@ def _mf(v) -> str:
     return "" if v is None else f"{v:.3f}"
 
 
-def _class(r: dict) -> str | None:
-    return r["regime_name"].split(" (")[0] if r["status"] == "done" else None
+def _class(r: dict) -> int | None:
+    """The regime number of a finished row (None: stopped or unclassified)."""
+    return r["regime"] if r["status"] == "done" and r["regime"] else None
+
+
+def _label(regime: int | None) -> str:
+    return "stopped" if regime is None else Regime(regime).label
 
 
 def main() -> None:
@@ -51,14 +65,14 @@ def main() -> None:
     if draw is None:
         raise SystemExit(f"{a.store} records no random draw (run the sweep with "
                          f"--check-random)")
-    screen = {(round(r["hbar"], 4), round(r["tbar"], 4)): r
-              for r in main_rows if r["solver"] == "axisym" and r["status"] == "done"}
+    screen = {_key(r["hbar"], r["tbar"]): r
+              for r in main_rows if r["solver"] == "axisym" and _class(r) is not None}
     shell = defaultdict(list)
     for rows in [main_rows] + [_rows(p)[0] for p in a.extra]:
         for r in rows:
             if r["solver"] == "shell" and r["status"] in ("done", "failed"):
                 r["N"] = json.loads(r["settings"])["mesh"]
-                shell[(round(r["hbar"], 4), round(r["tbar"], 4))].append(r)
+                shell[_key(r["hbar"], r["tbar"])].append(r)
 
     print("| hbar | tbar | screen (certainty) | check N | 3D | finest N | 3D | M_DC | M_CF |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -69,7 +83,7 @@ def main() -> None:
         if s is None or not runs:
             continue
         coarse, fine = min(runs, key=lambda r: r["N"]), max(runs, key=lambda r: r["N"])
-        scr, unc = s["regime_name"], bool(s["uncertain"])
+        scr, unc = s["regime"], bool(s["uncertain"])
         for which, r in (("check", coarse), ("finest", fine)):
             c = _class(r)
             if c is not None:
@@ -77,8 +91,9 @@ def main() -> None:
                     counts[f"{who}, {which}"][0] += shown == c
                     counts[f"{who}, {which}"][1] += 1
         note = ", uncertain" if unc else ""
-        print(f"| {key[0]} | {key[1]} | {scr} ({s['certainty']:.3f}{note}) | {coarse['N']} | "
-              f"{_class(coarse) or 'stopped'} | {fine['N']} | {_class(fine) or 'stopped'} | "
+        print(f"| {key[0]} | {key[1]} | {_label(scr)} ({s['certainty']:.3f}{note}) | "
+              f"{coarse['N']} | {_label(_class(coarse))} | {fine['N']} | "
+              f"{_label(_class(fine))} | "
               f"{_mf(fine['M_DC'])} | {_mf(fine['M_CF'])} |")
     print()
     for k, (agree, n) in counts.items():

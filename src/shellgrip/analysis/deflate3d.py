@@ -243,14 +243,19 @@ class Deflation3D:
     energy_projections: int = 0
     rejections: dict = field(default_factory=dict)
 
+    def _first_contact(self) -> int | None:
+        """Index of the first increment where the film touches the shell (gap <= 0: the
+        penalty contact lets the faces overlap by p_c / k), None if never."""
+        if self.contact_gap is None:
+            return None
+        hit = np.flatnonzero(self.contact_gap <= 0)
+        return int(hit[0]) if hit.size else None
+
     @property
     def contact_dVbar(self) -> float:
-        """First dVbar where the film touches the shell (gap <= 0: the penalty contact
-        lets the faces overlap by p_c / k), NaN if never."""
-        if self.contact_gap is None:
-            return math.nan
-        hit = np.flatnonzero(self.contact_gap <= 0)
-        return float(self.dVbar[hit[0]]) if hit.size else math.nan
+        """First dVbar where the film touches the shell, NaN if never."""
+        k = self._first_contact()
+        return math.nan if k is None else float(self.dVbar[k])
 
     @property
     def M_CF_contact(self) -> float:
@@ -258,12 +263,10 @@ class Deflation3D:
         does): the ovalisation before the contact stage, which on thick designs presses the
         equator round again late in the stroke, more so on finer meshes (docs/sweep.md,
         session 20).  Reported beside M_CF; the classification uses M_CF (the end)."""
-        if self.contact_gap is None or not len(self.equator):
+        k = self._first_contact()
+        if k is None or k >= len(self.equator):
             return math.nan
-        hit = np.flatnonzero(self.contact_gap <= 0)
-        if not hit.size:
-            return math.nan
-        return float(regimes.ovalisation(self.equator_reference, self.equator[hit[0]]).M_CF)
+        return float(regimes.ovalisation(self.equator_reference, self.equator[k]).M_CF)
 
     @property
     def cavity_closed(self) -> bool:
