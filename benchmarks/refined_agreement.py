@@ -17,6 +17,10 @@ A 3D run that stopped before the end of the stroke is not counted.
 classified it, from the M_DC and M_CF_max it stored (the destructive class is M_DC's and
 stays; constructive against film deformation is M_CF_max against the store's threshold):
 no rerun is needed, because the classification is a pure function of those two numbers.
+
+``--rescreen`` classifies the screen rows by the current rules instead of the class they
+stored (``benchmarks/rescreen.py``'s ``reapply``, from the stored axisymmetric paths), so
+a draw made under earlier rules tests the current ones.
 """
 
 from __future__ import annotations
@@ -89,6 +93,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("store")
     ap.add_argument("extra", nargs="*")
+    ap.add_argument("--rescreen", action="store_true",
+                    help="classify the screen rows by the current rules, not as stored")
     ap.add_argument("--cf-at", choices=("end", "max"), default="end",
                     help="read the 3D runs' class on M_CF at the end (as stored) or on "
                          "M_CF_max")
@@ -100,6 +106,14 @@ def main() -> None:
                          f"--check-random)")
     screen = {_key(r["hbar"], r["tbar"]): r
               for r in main_rows if r["solver"] == "axisym" and _class(r) is not None}
+    if a.rescreen:
+        from rescreen import reapply
+
+        with SweepStore(a.store, readonly=True) as st:
+            for r in screen.values():
+                res = reapply(st, r)[0]
+                r.update(regime=int(res.regime), certainty=res.certainty,
+                         uncertain=int(res.uncertain))
     shell = defaultdict(list)
     for rows in [main_rows] + [_rows(p)[0] for p in a.extra]:
         for r in rows:
@@ -107,7 +121,8 @@ def main() -> None:
                 r["N"] = json.loads(r["settings"])["mesh"]
                 shell[_key(r["hbar"], r["tbar"])].append(r)
 
-    print(f"3D classes read at cf_at = {a.cf_at}")
+    print(f"3D classes read at cf_at = {a.cf_at}; screen classes "
+          + ("by the current rules" if a.rescreen else "as stored"))
     print("| hbar | tbar | screen (certainty) | check N | 3D | finest N | 3D | M_DC | M_CF | "
           "M_CF_max |")
     print("|---|---|---|---|---|---|---|---|---|---|")

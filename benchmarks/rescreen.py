@@ -16,9 +16,10 @@ the random check subset, and the designs whose 3D mesh represents the screen's m
 plus which designs the current rules call uncertain and the 3D compute they would need.
 ``shellgrip sweep map COPY`` draws the map of the current rules.
 
-The current rules (screen-7) were fitted to the 3D results of sessions 6-9, so their
-agreement on those stores is an in-sample figure, not an independent test; the session-10
-random check (seed 3, ``benchmarks/random_check.py``) was drawn after they were fixed.
+The current rules' constants were fitted to stored 3D results (screen-9, session 22: every
+design with a 3D run on 32 or more nodes in the stores of sessions 19-21, read at M_CF_max;
+``benchmarks/screen_fit.py``), so their agreement on those stores is an in-sample figure,
+not an independent test.
 """
 
 from __future__ import annotations

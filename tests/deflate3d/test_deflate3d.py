@@ -266,8 +266,9 @@ def test_cf_at_max_classifies_on_the_largest_ovalisation():
     amp = 0.3 * np.sin(np.pi * dv / dv[-1])
     scale = 1 + amp[:, None] * np.cos(2 * ang)[None]
     eq = ring[None] * np.stack([scale, scale, np.ones_like(scale)], -1)
-    end = _metrics(dv, P, eq, ring, Deflate3DOptions())
-    top = _metrics(dv, P, eq, ring, Deflate3DOptions(cf_at="max"))
+    end = _metrics(dv, P, eq, ring, Deflate3DOptions(cf_at="end"))
+    top = _metrics(dv, P, eq, ring, Deflate3DOptions())  # "max", the default since session 22
+    assert Deflate3DOptions().cf_at == "max"
     assert end["M_CF"] < 1e-9 and end["M_CF_max"] > 0.4
     assert (end["M_CF"], end["M_CF_max"]) == (top["M_CF"], top["M_CF_max"])
     assert end["regime"] == 3 and top["regime"] == 2
@@ -279,7 +280,7 @@ def test_cf_at_max_classifies_on_the_largest_ovalisation():
     closed = np.where(dv < -0.6, 1.0, 0.0)
     gap = np.where(dv < -0.6, -1e-6, 1e-3)
     stop = "no convergence at t = 19.9 s with dt = dt_min"
-    assert final_metrics(dv, P, eq, ring, Deflate3DOptions(), stop, gap=gap,
+    assert final_metrics(dv, P, eq, ring, Deflate3DOptions(cf_at="end"), stop, gap=gap,
                          on_shell=closed)["regime"] == 3
     assert final_metrics(dv, P, eq, ring, Deflate3DOptions(cf_at="max"), stop, gap=gap,
                          on_shell=closed)["regime"] == 2

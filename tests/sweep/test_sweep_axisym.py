@@ -1,4 +1,4 @@
-"""End to end with the real axisymmetric solver (coarse meridian mesh, short stroke).
+"""End to end with the real axisymmetric solver (coarse meridian mesh, stroke 0.7).
 
 Reference: the default design's first n >= 2 bifurcation on the axisymmetric path is at
 dVbar = -0.3688 with the solver's default mesh (40 shell elements) and -0.3700 with 20
@@ -18,8 +18,10 @@ pytestmark = pytest.mark.slow  # two real solver runs (the heaviest test of test
 
 
 def test_axisym_screen_sweep_end_to_end(tmp_path):
-    # harmonics 2 and 3 only: the first bifurcation of these designs is n = 2 or none
-    s = SweepSettings(solver="axisym", mesh=10, to=0.45, options={"harmonics": [2, 3]})
+    # harmonics 2 and 3 only: the first bifurcation of these designs is n = 2 or none.  The
+    # stroke must leave 5 hbar after the default design's bifurcation at 0.369 (screen-9's
+    # rule 2: 0.7 - 5 x 0.052 = 0.44 > 0.369), or its screen is film deformation
+    s = SweepSettings(solver="axisym", mesh=10, to=0.7, options={"harmonics": [2, 3]})
     defn = list_sweep([(0.052, 0.048), (0.09, 0.01)], s)
     rep = run_sweep(defn, tmp_path / "s.sqlite", workers=2)
     assert rep.computed == 2 and rep.failed == 0
@@ -35,6 +37,6 @@ def test_axisym_screen_sweep_end_to_end(tmp_path):
         assert json.loads(default["details"])["screen"] is True
         thick = rows[(0.09, 0.01)]
         assert thick["regime_name"] == "film deformation" and thick["onset_method"] == "none"
-        assert st.read_curve(thick)["dVbar"][-1] == pytest.approx(-0.45)
+        assert st.read_curve(thick)["dVbar"][-1] == pytest.approx(-0.7)
     m = plot_regime_map(tmp_path / "s.sqlite", tmp_path / "map.png")
     assert m["solvers"] == ["axisym"] and m["regime_counts"]["constructive"] == 1

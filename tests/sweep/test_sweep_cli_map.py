@@ -132,16 +132,57 @@ def test_bad_flags_give_clean_errors(tmp_path):
     assert not (tmp_path / "x.sqlite").exists()  # refused before any case ran
 
 
-def test_cf_at_max_goes_into_the_3d_settings_only_when_asked():
-    from shellgrip.cli.sweep import build_definition
+def test_3d_sweeps_read_at_m_cf_max_unless_told_end(tmp_path):
+    from shellgrip.cli.sweep import build_definition, stored_cf_at
+    from shellgrip.sweep import SweepStore
 
     kw = dict(config=None, grid=None, hbar=None, tbar=None, spacing=None,
               designs=["0.05,0.04"], solver="shell", mesh=16, to=None, dv_step=None,
               dc_threshold=None, cf_threshold=None, uncertain_margin=None)
-    end, top = build_definition(**kw), build_definition(**kw, cf_at="max")
-    assert end.cases[0].settings.options == {}
+    top, end = build_definition(**kw), build_definition(**kw, cf_at="end")
     assert top.cases[0].settings.options == {"cf_at": "max"}
+    # "end" adds nothing: the keys of every store made before "max" became the default
+    assert end.cases[0].settings.options == {}
     assert end.cases[0].key != top.cases[0].key  # a different case, stored beside
+    # a store's own 3D rows decide when no flag is given; the flag, then the file, win
+    assert build_definition(**kw, cf_at_fallback="end").cases[0].key == end.cases[0].key
+    assert build_definition(**kw, cf_at="max", cf_at_fallback="end").cases[0].key == \
+        top.cases[0].key
+    toml = tmp_path / "s.toml"
+    toml.write_text('designs = [[0.05, 0.04]]\n[settings]\noptions = {cf_at = "end"}\n')
+    assert build_definition(**{**kw, "designs": None, "config": toml}).cases[0].key == \
+        end.cases[0].key
+    assert stored_cf_at(tmp_path / "none.sqlite") is None
+    with SweepStore(tmp_path / "old.sqlite") as st:
+        st.add_cases(end.cases)
+    assert stored_cf_at(tmp_path / "old.sqlite") == "end"
+    with SweepStore(tmp_path / "old.sqlite") as st:
+        st.add_cases(top.cases)
+    assert stored_cf_at(tmp_path / "old.sqlite") is None  # mixed: no single reading
+
+def test_3d_cases_naming_no_cf_at_read_at_the_end(monkeypatch):
+    # the rows of stores made before session 22 have no cf_at in their options and were
+    # classified at the end of the stroke; the case function keeps that meaning
+    import shellgrip.analysis.deflate3d as d3
+    from shellgrip.sweep.cases import shell_case
+    from shellgrip.sweep.definition import SweepSettings, design_from_spec, design_spec
+
+    seen = []
+
+    class Seen(Exception):
+        pass
+
+    def fake(design, opts, **kw):
+        seen.append(opts.cf_at)
+        raise Seen
+
+    monkeypatch.setattr(d3, "deflate3d", fake)
+    design = design_from_spec(design_spec(0.05, 0.04))
+    for options in ({}, {"cf_at": "max"}, {"cf_at": "end"}):
+        with pytest.raises(Seen):
+            shell_case(design, SweepSettings(solver="shell", mesh=16, options=options))
+    assert seen == ["end", "max", "end"]
+    assert d3.Deflate3DOptions().cf_at == "max"  # the library's own default
 
 
 def test_help_keeps_bracketed_defaults():

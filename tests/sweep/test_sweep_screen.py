@@ -12,44 +12,72 @@ V = -np.linspace(0, 0.84, 169)  # readings every 0.005 in dVbar
 S = -V
 
 
+#: hbar whose late onset (rule 2) is |dVbar| = 0.84 - 5 x 0.077 = 0.455, the value of
+#: screen-7/8's fixed LATE_ONSET, so the numbers below are those of the earlier rules
+H = 0.077
+
+
 def test_bifurcation_n2_is_constructive_with_onset_certainty():
     # linear path, n = 2 at dVbar = -0.21: certainty min(drop 1.0, onset |0.21 - 0.455| /
     # 0.2 = 1.225) = 1.0; at -0.415 the onset term (0.04 / 0.2 = 0.2) makes it uncertain
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.21, 210.0, 2))
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.21, 210.0, 2), hbar=H)
     assert r.regime is Regime.CONSTRUCTIVE and r.onset_method == "bifurcation n=2"
     assert r.certainty == pytest.approx(1.0) and not r.uncertain
     assert r.metrics()["M_CF"] is None and r.metrics()["regime_name"] == "constructive"
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.415, 415.0, 2))
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.415, 415.0, 2), hbar=H)
     assert r.regime is Regime.CONSTRUCTIVE and r.certainty == pytest.approx(0.2)
     assert r.uncertain
 
 
 def test_late_two_lobe_mode_is_film_and_limit_soon_after_is_uncertain():
-    # n = 2 after |dVbar| = 0.455 (LATE_ONSET): film deformation, certainty
+    # n = 2 after |dVbar| = 0.455 (late_onset(0.077)): film deformation, certainty
     # (0.8 - 0.455) / 0.2
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.80, 800.0, 2))
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.80, 800.0, 2), hbar=H)
     assert r.regime is Regime.FILM and r.onset_method == "bifurcation n=2"
     assert r.terms["onset"] == pytest.approx(1.725) and not r.uncertain
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.495, 495.0, 2))
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.495, 495.0, 2), hbar=H)
     assert r.regime is Regime.FILM and r.certainty == pytest.approx(0.2) and r.uncertain
     # limit point at 0.33 after bifurcation at 0.30: (0.33 - 0.30)/0.30 = 0.1
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 2), limit=(-0.33, 330.0))
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 2), limit=(-0.33, 330.0),
+                      hbar=H)
     assert r.certainty == pytest.approx(0.1) and r.uncertain
     r = screen_regime(V, 1000 * S, bifurcation=(-0.30, 300.0, 1))
     assert r.regime is Regime.CONSTRUCTIVE and r.certainty == 0.0 and r.uncertain
+
+
+def test_late_onset_leaves_thicker_shells_less_stroke():
+    from shellgrip.sweep.screen import LATE_ONSET_HBAR, late_onset
+
+    # screen-9: film when the stroke left after the n = 2 bifurcation is below 5 hbar
+    assert LATE_ONSET_HBAR == 5.0
+    assert late_onset(0.1) == pytest.approx(0.34) and late_onset(0.05, 0.6) == pytest.approx(
+        0.35)
+    # the same bifurcation at |dVbar| 0.40: film on a thick shell (0.84 - 0.40 = 0.44 < 5 x
+    # 0.1), constructive on a thinner one (0.44 > 5 x 0.05), certainty |0.40 - 0.59| / 0.2
+    thick = screen_regime(V, 1000 * S, bifurcation=(-0.40, 400.0, 2), hbar=0.1)
+    thin = screen_regime(V, 1000 * S, bifurcation=(-0.40, 400.0, 2), hbar=0.05)
+    assert thick.regime is Regime.FILM and "0.340" in thick.reason
+    assert thick.terms["onset"] == pytest.approx(0.3)
+    assert thin.regime is Regime.CONSTRUCTIVE and thin.terms["onset"] == pytest.approx(0.95)
+    # a shorter stroke moves the boundary with it
+    short = screen_regime(V[:121], 1000 * S[:121], bifurcation=(-0.40, 400.0, 2), hbar=0.05,
+                          stroke=0.6)
+    assert short.regime is Regime.FILM
+    with pytest.raises(ValueError, match="hbar"):
+        screen_regime(V, 1000 * S, bifurcation=(-0.40, 400.0, 2))
 
 
 def test_drop_before_bifurcation_is_destructive():
     # snap at dVbar = -0.2 from 200 Pa to 100 Pa, then +500 Pa per unit stroke: on the
     # 0.01 resampling P(0.20) = 200, P(0.21) = 105, M_DC = 0.475, certainty 0.325/0.15
     p = np.where(S <= 0.2 + 1e-12, 1000 * S, 100 + 500 * (S - 0.2))
-    r = screen_regime(V, p, bifurcation=(-0.5, 250.0, 2), limit=(-0.2, 200.0))
+    r = screen_regime(V, p, bifurcation=(-0.5, 250.0, 2), limit=(-0.2, 200.0), hbar=H)
     assert r.regime is Regime.DESTRUCTIVE and r.onset_method == "pressure_drop"
     assert r.M_DC == pytest.approx(0.475)
     assert r.onset_dVbar == pytest.approx(-0.2) and r.onset_P_Pa == pytest.approx(200)
     assert r.certainty == pytest.approx(0.325 / 0.15)
     # the same drop AFTER the bifurcation is not on the physical path: constructive
-    r = screen_regime(V, p, bifurcation=(-0.1, 100.0, 2))
+    r = screen_regime(V, p, bifurcation=(-0.1, 100.0, 2), hbar=H)
     assert r.regime is Regime.CONSTRUCTIVE and r.M_DC == 0.0
 
 
@@ -71,7 +99,8 @@ def test_higher_modes_are_destructive_only_when_the_film_clamps_the_edge():
     # the late-onset film rule is for the two-lobe mode only; the clamp rule for n >= 3
     r = screen_regime(V, 1000 * S, bifurcation=(-0.6, 600.0, 6), clamp_ratio=1.0)
     assert r.regime is Regime.CONSTRUCTIVE and "onset" not in r.terms
-    r = screen_regime(V, 1000 * S, bifurcation=(-0.3, 300.0, 2), clamp_ratio=50.0)
+    r = screen_regime(V, 1000 * S, bifurcation=(-0.3, 300.0, 2), clamp_ratio=50.0,
+                      hbar=H)
     assert r.regime is Regime.CONSTRUCTIVE and "clamp" not in r.terms
     with pytest.raises(ValueError, match="clamp_ratio"):
         screen_regime(V, 1000 * S, bifurcation=(-0.36, 360.0, 3))
@@ -399,9 +428,9 @@ def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_pat
     assert sorted(sent[-1][2:]) == [(0.02, 16), (0.06, 16)]
     with pytest.raises(ValueError, match="max_shell_mesh"):
         run_screen_stage(defn, tmp_path / "s.sqlite", max_shell_mesh=30)
-    # the 3D cases carry cf_at only when it is not the default, so the keys of the
-    # default ("end") are those of stores made before the option existed
-    assert all(c.settings.options == {} for c in sent_cases[-1])
-    run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4,
-                     cf_at="max")
+    # the 3D cases read at M_CF_max by default and say so in their options; "end" adds
+    # nothing, so its keys are those of stores made before session 22
     assert all(c.settings.options == {"cf_at": "max"} for c in sent_cases[-1])
+    run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4,
+                     cf_at="end")
+    assert all(c.settings.options == {} for c in sent_cases[-1])

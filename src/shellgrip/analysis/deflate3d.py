@@ -110,14 +110,18 @@ class Deflate3DOptions:
         ds_initial, ds_max, ds_min: arc-length steps in |dVbar| units (static).
         dv_step: resampling step of M_DC (dVbar); dc_threshold, cf_threshold: SPEC 0.15, 0.10.
         cf_at: which equator ovalisation decides constructive against film deformation:
-            ``"end"`` (default; M_CF at the end of the stroke, or where a run with its
-            cavity closed stopped) or ``"max"`` (M_CF_max, the largest over the stroke).
-            SPEC section 5 does not say at which state M_CF is read.  On thick shells the
-            two differ: the shell ovalises mid-stroke and the film, once it lies on the
-            shell, presses it round again, and that late contact stage is what the mesh
-            changes -- M_CF at the end 0.276 / 0.044 / 0.022 at N = 16 / 32 / 48 for
-            (0.0747, 0.04), M_CF_max 0.78 / 0.69 / 0.68 (docs/sweep.md, session 21).
-            Both values are reported whichever decides.
+            ``"max"`` (default since session 22; M_CF_max, the largest over the stroke)
+            or ``"end"`` (M_CF at the end of the stroke, or where a run with its cavity
+            closed stopped; the default until session 22).  SPEC section 5 does not say
+            at which state M_CF is read.  On thick shells the two differ: the shell
+            ovalises mid-stroke and the film, once it lies on the shell, presses it
+            round again, and that late contact stage is what the mesh changes -- M_CF at
+            the end 0.276 / 0.044 / 0.022 at N = 16 / 32 / 48 for (0.0747, 0.04),
+            M_CF_max 0.78 / 0.69 / 0.68; over ten designs run on 32 and 48 nodes
+            M_CF_max moved 1-9 % where large, the end value fell 30-80 % (docs/sweep.md,
+            session 21).  A classification on a quantity the mesh has not settled is no
+            classification, so "max" decides by default.  Both values are reported
+            whichever decides.
         snapshot_dv: |dVbar| between VTU snapshots.
         rtol: Newton tolerance on the residual relative to the force scale E hbar^3 R^2.
         turn_back: the static path stops when it recedes by this much in |dVbar| from its
@@ -175,7 +179,7 @@ class Deflate3DOptions:
     # not in the repr: the checkpoint's tag hashes repr(options), and the classification
     # does not change the path (a run resumes whatever cf_at, and checkpoints written
     # before the option existed stay valid)
-    cf_at: str = field(default="end", repr=False)
+    cf_at: str = field(default="max", repr=False)
     snapshot_dv: float = 0.04
     rtol: float = 1e-6
     turn_back: float = 0.05
@@ -1260,7 +1264,7 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
 
 def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log,
             resume: bool = False, energy_excess: str | None = None,
-            newton: str | None = None, cf_at: str = "end") -> dict:
+            newton: str | None = None, cf_at: str = "max") -> dict:
     """What ``shellgrip deflate --solver shell`` runs: :func:`deflate3d`, its summary dict
     (the JSON fields of issue 5).
 

@@ -39,9 +39,10 @@ def register(app: typer.Typer) -> None:
                                               "factorised tangent kept while it contracts, "
                                               "1.1-1.6x faster) or full Newton "
                                               "(docs/deflation.md)."),
-        cf_at: str = typer.Option("end", help="shell: the ovalisation that decides "
-                                  "constructive / film deformation: end (M_CF at the end "
-                                  "of the stroke) or max (M_CF_max over the stroke)."),
+        cf_at: str = typer.Option(None, help="shell: the ovalisation that decides "
+                                  "constructive / film deformation: max (M_CF_max over "
+                                  "the stroke, the default) or end (M_CF at the end of "
+                                  "the stroke)."),
         quiet: bool = typer.Option(False, help="no progress lines."),
         json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
     ):
@@ -57,7 +58,7 @@ def register(app: typer.Typer) -> None:
         from shellgrip.design import GripperDesign
 
         design = GripperDesign.from_normalized(hbar, tbar, R=quantity(R, "length", "mm", "--R"))
-        if solver != "shell" and cf_at != "end":
+        if solver != "shell" and cf_at is not None:
             raise typer.BadParameter("only with --solver shell (the axisymmetric path has no "
                                      "ovalisation)", param_hint="--cf-at")
         if solver == "shell":  # the 3D path and its own JSON (shellgrip.analysis.deflate3d)
@@ -67,7 +68,8 @@ def register(app: typer.Typer) -> None:
             summary = run_cli(design, to=to, method=method or "dynamic",
                               imperfection=imperfection,
                               mesh=mesh, out=out, log=log, resume=resume,
-                              energy_excess=energy_excess, newton=newton, cf_at=cf_at)
+                              energy_excess=energy_excess, newton=newton,
+                              cf_at=cf_at or "max")
             if json_out:
                 emit_json(summary)
             else:

@@ -11,6 +11,7 @@ shellgrip.sweep.screen.screen_agreement), message) and map (with --map).
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 from pathlib import Path
 
@@ -54,10 +55,14 @@ def _summary_table(report: dict, to_stderr: bool) -> None:
 
 
 def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh, to, dv_step,
-                     dc_threshold, cf_threshold, uncertain_margin, cf_at: str = "end"):
+                     dc_threshold, cf_threshold, uncertain_margin, cf_at: str | None = None,
+                     cf_at_fallback: str | None = None):
     """Sweep definition from a TOML file and flags (flags override the file).  ``cf_at``
-    "max" goes into the 3D settings' options (``Deflate3DOptions.cf_at``); "end", the
-    default, adds nothing, so the case keys of earlier stores stay the same."""
+    (the flag; 3D sweeps only, ValueError otherwise; None: the file's, else
+    ``cf_at_fallback``, else "max"): "max" goes into the 3D settings' options
+    (``Deflate3DOptions.cf_at``); "end" adds nothing, so the cases keep the keys of the
+    stores made before session 22 (a 3D case whose options name no cf_at reads at the
+    end, :func:`shellgrip.sweep.cases.shell_case`)."""
     from shellgrip.sweep.definition import (
         HBAR_RANGE,
         TBAR_RANGE,
@@ -76,8 +81,14 @@ def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh
                       ("uncertain_margin", uncertain_margin)):
         if val is not None:
             settings[name] = val
-    if cf_at != "end":
-        settings["options"] = {**settings.get("options", {}), "cf_at": cf_at}
+    if settings.get("solver") == "shell":
+        opts = dict(settings.get("options", {}))
+        cf_at = cf_at or opts.get("cf_at") or cf_at_fallback or "max"
+        opts.pop("cf_at", None)
+        settings["options"] = opts if cf_at == "end" else {**opts, "cf_at": cf_at}
+    elif cf_at is not None:
+        raise ValueError("--cf-at is only for 3D cases: with --solver shell or --screen (the "
+                         "axisymmetric path has no ovalisation)")
     s = SweepSettings.from_dict(settings)
     if designs:
         pairs = []
@@ -98,6 +109,20 @@ def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh
     tr = parse_range(tbar, "--tbar") if tbar else (
         parse_range(g["tbar"], "[grid] tbar") if "tbar" in g else TBAR_RANGE)
     return grid_sweep(hr, tr, shape, spacing or g.get("spacing", "lin"), s)
+
+
+def stored_cf_at(store: Path) -> str | None:
+    """The ovalisation reading ("end" or "max") of the 3D rows already in ``store`` when
+    they all share one (a 3D case whose options name no cf_at reads at the end), else
+    None: a rerun on a store made before "max" became the default keeps its keys."""
+    from shellgrip.sweep.store import SweepStore
+
+    if not Path(store).exists():
+        return None
+    with SweepStore(store, readonly=True) as st:
+        found = {json.loads(r["settings"]).get("options", {}).get("cf_at", "end")
+                 for r in st.rows(solver="shell")}
+    return found.pop() if len(found) == 1 else None
 
 
 def register(app: typer.Typer) -> None:
@@ -143,9 +168,11 @@ def run_cmd(
     cf_threshold: float = typer.Option(None, help="M_CF threshold [default 0.10]."),
     uncertain_margin: float = typer.Option(None, help="screen certainty below which a "
                                                       "design is uncertain [default 0.25]."),
-    cf_at: str = typer.Option("end", help="3D: the ovalisation that decides constructive / "
-                                          "film deformation: end (M_CF at the end of the "
-                                          "stroke) or max (M_CF_max over the stroke)."),
+    cf_at: str = typer.Option(None, help="3D: the ovalisation that decides constructive / "
+                                         "film deformation: max (M_CF_max over the "
+                                         "stroke) or end (M_CF at the end of the stroke) "
+                                         "[default: the reading of the 3D rows already in "
+                                         "--store, else max]."),
     config: Path = typer.Option(None, help="TOML sweep file ([grid] or designs, [settings]); "
                                            "flags override it."),
     resume: bool = typer.Option(False, help="continue the sweep recorded in --store (its "
@@ -179,9 +206,9 @@ def run_cmd(
         raise typer.BadParameter("only with --screen", param_hint="--check-random")
     from shellgrip.analysis.regimes import CF_AT
 
-    if cf_at not in CF_AT:
+    if cf_at is not None and cf_at not in CF_AT:
         raise typer.BadParameter(f"expected end or max, got {cf_at!r}", param_hint="--cf-at")
-    if resume and cf_at != "end" and not screen:
+    if resume and cf_at is not None and not screen:
         raise typer.BadParameter("a resumed sweep keeps its stored settings (its 3D cases "
                                  "carry their own cf_at)", param_hint="--cf-at")
     if resume:
@@ -197,11 +224,10 @@ def run_cmd(
                                 spacing=spacing, designs=design, solver=solver, mesh=mesh,
                                 to=to, dv_step=dv_step, dc_threshold=dc_threshold,
                                 cf_threshold=cf_threshold, uncertain_margin=uncertain_margin,
-                                cf_at="end" if screen else cf_at)
-    if cf_at != "end" and not screen and any(c.settings.solver != "shell" for c in defn.cases):
-        raise typer.BadParameter("only for 3D cases: with --solver shell or --screen "
-                                 "(the axisymmetric path has no ovalisation)",
-                                 param_hint="--cf-at")
+                                cf_at=None if screen else cf_at,
+                                cf_at_fallback=stored_cf_at(store))
+    if screen and cf_at is None:
+        cf_at = stored_cf_at(store) or "max"
     log = (lambda m: echo(m, quiet=True)) if json_out else echo
     rep = run_sweep(defn, store, workers=workers, scheduler=scheduler,
                     retry_failed=retry_failed, progress=progress, log=log)
@@ -233,7 +259,7 @@ def run_cmd(
 def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None, log=None,
                      shell_mesh: int | None = None, check_random: int = 0, seed: int = 0,
                      resolve_mode: bool = True, max_shell_mesh: int | None = None,
-                     cf_at: str = "end"):
+                     cf_at: str = "max"):
     """3D runs for the designs the axisymmetric screen of ``defn`` marked uncertain
     (``shell_mesh``: their equator nodes; None: the 3D default mesh), then for
     ``check_random`` designs drawn at random (``seed``) from all screened designs, to
@@ -244,7 +270,8 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     ``shell_mesh`` cannot represent gets a finer mesh, 4 n equator nodes up to
     ``max_shell_mesh`` (:func:`shellgrip.sweep.screen.resolving_mesh`); a 3D run that
     cannot form the screen's mode is no check of the screen.  ``cf_at``: which ovalisation
-    classifies the 3D runs (``Deflate3DOptions.cf_at``; "end" keeps the earlier case keys).
+    classifies the 3D runs (``Deflate3DOptions.cf_at``; "end" keeps the case keys of the
+    stores made before session 22).
 
     The 3D runs go uncertain designs first, finest mesh first (the longest runs start
     first, so the pool's workers finish together: the map's wall time), then the random

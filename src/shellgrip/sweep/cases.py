@@ -181,7 +181,11 @@ def shell_case(design, settings: SweepSettings) -> dict:
     Runs :func:`shellgrip.analysis.deflate3d.deflate3d` with the sweep's stroke, method,
     imperfection, dVbar step and thresholds; ``settings.mesh`` is the number of equator
     nodes (``GripperMesh.from_level``; None: the solver's default mesh) and
-    ``settings.options`` are further ``Deflate3DOptions`` fields.  A run that stops before
+    ``settings.options`` are further ``Deflate3DOptions`` fields -- except that options
+    naming no ``cf_at`` read M_CF at the end of the stroke (``cf_at="end"``), as every
+    sweep case did before "max" became ``Deflate3DOptions``' default (session 22), so a
+    stored row's key keeps its meaning; the sweep CLI writes ``cf_at = "max"`` into the
+    options of the cases it makes unless told ``--cf-at end``.  A run that stops before
     the end of the stroke raises :class:`CaseStopped` (its metrics would describe a partial
     stroke; they are kept in the row's details as ``partial``) -- unless deflate3d
     classified it anyway (stopped in a snap: destructive, ``onset_method`` "snap_unresolved";
@@ -201,7 +205,8 @@ def shell_case(design, settings: SweepSettings) -> dict:
     opts = Deflate3DOptions(to=settings.to, method=_METHODS_3D[settings.method], mesh=mesh,
                             imperfection=settings.imperfection, dv_step=settings.dv_step,
                             dc_threshold=settings.dc_threshold,
-                            cf_threshold=settings.cf_threshold, **settings.options)
+                            cf_threshold=settings.cf_threshold,
+                            **{"cf_at": "end", **settings.options})
     res = deflate3d(design, opts, out=None, progress=False)
     summary = res.summary()
     summary.pop("files", None)

@@ -165,7 +165,7 @@ def canonical_json(obj) -> str:
 
 #: version of each built-in case function's rules: bumped when a change would alter stored
 #: results, so that old rows are not mistaken for new ones (they get other keys)
-CASE_VERSIONS = {"axisym": "screen-8", "shell": "deflate3d-16"}
+CASE_VERSIONS = {"axisym": "screen-9", "shell": "deflate3d-16"}
 
 
 def case_key(design: dict, settings: SweepSettings) -> str:

@@ -6,16 +6,19 @@ number n >= 1); after it the axisymmetric branch is no longer the one the grippe
 and M_CF (an n = 2 measure) cannot be computed at all.  So the screen uses what the
 axisymmetric analysis does show, plus one closed-form stiffness ratio (screen-6, session
 9, with the constants refitted as screen-7 in session 10 and the clamp ratio refitted as
-screen-8 in session 18; the rules of screen-5 and earlier are in docs/sweep.md):
+screen-8 in session 18, and rule 2's late onset made thickness-dependent as screen-9 in
+session 22, fitted to 3D classes read at M_CF_max; the rules of screen-5 and earlier are in
+docs/sweep.md):
 
 1. **destructive candidate** -- the axisymmetric path itself drops in pressure before any
    non-axisymmetric bifurcation: M_DC of the curve up to the bifurcation (or the whole
    stroke), resampled at the uniform dVbar step, exceeds the M_DC threshold (a snap of the
    clamped-cap kind, SPEC section 5 regime 1);
 2. **film deformation candidate** -- otherwise, no bifurcation within the stroke, or a
-   first bifurcation in the two-lobe mode n = 2 later than |dVbar| = :data:`LATE_ONSET`:
-   the shell stays axisymmetric (or takes the two-lobe mode too late to ovalise past the
-   M_CF threshold), the film takes the volume;
+   first bifurcation in the two-lobe mode n = 2 later than |dVbar| = :func:`late_onset`
+   (stroke - :data:`LATE_ONSET_HBAR` hbar): the shell stays axisymmetric (or takes the
+   two-lobe mode with too little stroke left to ovalise past the M_CF threshold), the film
+   takes the volume;
 3. **destructive candidate** -- otherwise, a first bifurcation with n >= 3 (not the
    two-lobe mode) in a design whose film clamps the shell's edge: the film's radial edge
    stiffness is at least :data:`CLAMP_RATIO` times the shell's
@@ -28,15 +31,15 @@ screen-8 in session 18; the rules of screen-5 and earlier are in docs/sweep.md):
 An n = 1 first bifurcation (only if n = 1 is among the checked harmonics) goes through the
 same rules with certainty 0, i.e. is always left to 3D.
 
-The two constants of rules 2 and 3 are fitted to the 3D runs of sessions 6-9 (in sample,
-docs/sweep.md); the ratio of rule 3 is a closed-form linear estimate (Geckeler's edge
-stiffness of the hemisphere, checked against the axisymmetric solver in the tests).
+The constants of rules 2 and 3 are fitted to 3D runs (in sample, docs/sweep.md); the
+ratio of rule 3 is a closed-form linear estimate (Geckeler's edge stiffness of the
+hemisphere, checked against the axisymmetric solver in the tests).
 
 Certainty (>= 0; 0 on a class boundary), the smallest of the terms that apply:
 
 * drop: (M_DC - t_DC) / t_DC for rule 1, (t_DC - M_DC) / t_DC otherwise (how far from a
   snap);
-* onset (a first bifurcation with n = 2): |s_B - LATE_ONSET| / :data:`ONSET_SCALE`;
+* onset (a first bifurcation with n = 2): |s_B - late_onset(hbar)| / :data:`ONSET_SCALE`;
 * clamp (rules 3, 4 with n >= 3): |kappa - CLAMP_RATIO| / CLAMP_RATIO;
 * limit_after (rules 3, 4): (s_L - s_B) / s_B when an axisymmetric limit point follows the
   bifurcation at s_L (only when the path was followed past the bifurcation);
@@ -116,19 +119,30 @@ class ScreenResult:
 #: bound.
 CLAMP_RATIO = 2.1
 
-#: |dVbar| of a first n = 2 bifurcation beyond which the screen expects film deformation
-#: (rule 2): too little stroke is left for the two-lobe mode to ovalise the equator past the
-#: M_CF threshold.  Screen-7 (session 10) refitted it to the 3D runs of sessions 6-9 (in
-#: sample): two-lobe constructive up to a first bifurcation at 0.452, film deformation
-#: from 0.458 on (six thick-shell film designs of session 9 at 0.458-0.495, which
-#: screen-6's 0.5 called constructive; and one at 0.432, M_CF 0.09 on the threshold).  Not
-#: applied to n >= 3: the 3D runs of such designs with first bifurcations at 0.51-0.53
-#: ((0.0303, 0.045), (0.0367, 0.07), (0.043, 0.095)) are constructive.  An approximation,
-#: not a derived bound.
-LATE_ONSET = 0.455
+#: post-bifurcation stroke, in units of hbar, that the two-lobe mode needs to ovalise the
+#: equator past the M_CF threshold (rule 2, :func:`late_onset`): a first n = 2 bifurcation
+#: at s_B with stroke - s_B < ``LATE_ONSET_HBAR * hbar`` is a film-deformation candidate.
+#: Screen-9 (session 22) fitted it to the 3D classes read at M_CF_max
+#: (``Deflate3DOptions(cf_at="max")``) on every design with a 3D run on 32 or more equator
+#: nodes (51 with a first n = 2 bifurcation; in sample, docs/sweep.md): every constant in
+#: (4.89, 5.05) separates them all; the bounds are (0.0937, 0.055) (film, M_CF_max 0.073 on
+#: N = 48, s_B 0.382) and (0.0683, 0.02) (constructive, M_CF_max 0.144 on N = 48, s_B
+#: 0.495).  A single |dVbar| (screen-7/8's 0.455) cannot: the thick-shell film designs
+#: lie at s_B 0.36-0.48 beside constructive ones of thinner shells at 0.37-0.50.  The
+#: form (thicker shells need more stroke after the bifurcation) is an empirical reading
+#: of those runs, not derived: an approximation.
+LATE_ONSET_HBAR = 5.0
 
-#: scale of the certainty term of rule 2, |s_B - LATE_ONSET| / ONSET_SCALE: with the
-#: uncertain margin 0.25 a design within 0.05 of LATE_ONSET is uncertain.  A heuristic like
+
+def late_onset(hbar: float, stroke: float = 0.84) -> float:
+    """|dVbar| of a first n = 2 bifurcation beyond which rule 2 expects film deformation:
+    ``stroke - LATE_ONSET_HBAR * hbar`` (0.50 at hbar 0.068, 0.34 at 0.1 for the default
+    stroke 0.84)."""
+    return stroke - LATE_ONSET_HBAR * hbar
+
+
+#: scale of the certainty term of rule 2, |s_B - late_onset| / ONSET_SCALE: with the
+#: uncertain margin 0.25 a design within 0.05 of :func:`late_onset` is uncertain.  A heuristic like
 #: the other terms.
 ONSET_SCALE = 0.2
 
@@ -167,12 +181,13 @@ def screen_regime(
     bifurcation_beyond: float | None = None,
     end_margin: float | None = None,
     clamp_ratio: float | None = None,
+    hbar: float | None = None,
     dv_step: float = DV_STEP,
     dc_threshold: float = DC_THRESHOLD,
     cf_threshold: float = CF_THRESHOLD,
     uncertain_margin: float = 0.25,
     clamp_threshold: float = CLAMP_RATIO,
-    late_onset: float = LATE_ONSET,
+    late_onset_hbar: float = LATE_ONSET_HBAR,
 ) -> ScreenResult:
     """Screen a design from its axisymmetric deflation.
 
@@ -188,10 +203,13 @@ def screen_regime(
             bifurcation), else None.
         clamp_ratio: the design's :func:`film_clamp_ratio`; needed (ValueError otherwise)
             when the first bifurcation has n >= 3.
+        hbar: the design's h / R; needed (ValueError otherwise) when the first bifurcation
+            has n = 2 (rule 2's :func:`late_onset`).
         dv_step, dc_threshold, cf_threshold: SPEC section 5 parameters (cf_threshold is
             recorded, not used: M_CF is not available on the axisymmetric path).
         uncertain_margin: certainty below which the design is uncertain.
-        clamp_threshold, late_onset: the constants of rules 3 and 2 (module docstring).
+        clamp_threshold, late_onset_hbar: the constants of rules 3 and 2 (module
+            docstring).
     """
     del cf_threshold  # documented above: the screen cannot evaluate M_CF
     v = np.asarray(dVbar, dtype=float)
@@ -202,6 +220,10 @@ def screen_regime(
     if n_B is not None and n_B >= 3 and clamp_ratio is None:
         raise ValueError(f"a first bifurcation with n = {n_B} needs the design's clamp_ratio "
                          "(shellgrip.sweep.screen.film_clamp_ratio)")
+    if n_B == 2 and hbar is None:
+        raise ValueError("a first bifurcation with n = 2 needs the design's hbar (rule 2: "
+                         "shellgrip.sweep.screen.late_onset)")
+    s_late = None if n_B != 2 else stroke - late_onset_hbar * hbar
     keep = s <= s_B + 1e-12 if s_B is not None else np.ones(s.size, bool)
     if keep.sum() >= 2 and np.ptp(s[keep]) >= dv_step:
         m_dc, k = drop_metric(v[keep], p[keep], dv_step)
@@ -227,15 +249,16 @@ def screen_regime(
     else:
         terms["drop"] = (dc_threshold - m_dc) / dc_threshold
         if n_B == 2:
-            terms["onset"] = abs(s_B - late_onset) / ONSET_SCALE
+            terms["onset"] = abs(s_B - s_late) / ONSET_SCALE
         if n_B == 1:  # not a regime signature: always 3D
             terms["mode"] = 0.0
         onset = (float(bifurcation[0]), float(bifurcation[1]), f"bifurcation n={n_B}")
         where = f"n={n_B} at dVbar={bifurcation[0]:.3f}"
-        if n_B == 2 and s_B > late_onset:
+        if n_B == 2 and s_B > s_late:
             regime = Regime.FILM
             reason = (f"the two-lobe mode comes late ({where}, after |dVbar| = "
-                      f"{late_onset:g}): the film takes the volume")
+                      f"{s_late:.3f}, the stroke less {late_onset_hbar:g} hbar): the film "
+                      f"takes the volume")
         else:
             if limit is not None and abs(limit[0] - v[0]) > s_B:
                 terms["limit_after"] = (abs(limit[0] - v[0]) - s_B) / max(s_B, 1e-12)
@@ -276,7 +299,8 @@ def screen_deflation(dVbar, P, first_bifurcation, first_limit_point, design,
     return screen_regime(
         dVbar, P, bifurcation=(bif["dVbar"], bif["P_Pa"], bif["n"]) if bif else None,
         limit=(lim["dVbar"], lim["P_Pa"]) if lim else None, stroke=settings.to,
-        clamp_ratio=film_clamp_ratio(design), dv_step=settings.dv_step,
+        clamp_ratio=film_clamp_ratio(design), hbar=design.h / design.R,
+        dv_step=settings.dv_step,
         dc_threshold=settings.dc_threshold, cf_threshold=settings.cf_threshold,
         uncertain_margin=settings.uncertain_margin)
 
