@@ -93,7 +93,9 @@ def _done(key):
             "metrics": {"regime": 2, "regime_name": "constructive", "M_DC": 0.01,
                         "M_CF": 0.2, "onset_dVbar": -0.3, "onset_P_Pa": float("nan"),
                         "onset_method": "slope_change", "certainty": 0.5, "uncertain": 0},
-            "curve": {"dVbar": [0.0, -0.01], "P_Pa": [0.0, 12.5], "P_norm": [0, 0.1]}}
+            "curve": {"dVbar": [0.0, -0.01], "P_Pa": [0.0, 12.5], "P_norm": [0, 0.1]},
+            "details": {"stability_lost_dVbar": float("nan"), "n": np.int64(2),
+                        "partial": {"P_max_Pa": float("inf")}}}
 
 
 def test_store_rows_curves_export(tmp_path):
@@ -107,6 +109,13 @@ def test_store_rows_curves_export(tmp_path):
         assert st.counts()["status"]["done"] == 1 and st.counts()["status"]["failed"] == 1
         row = st.rows(status="done")[0]
         assert row["onset_P_Pa"] is None  # NaN stored as NULL
+        # details are strict JSON (SQLite's json_extract, jq): NaN / inf become null
+        con = sqlite3.connect(tmp_path / "s.sqlite")
+        assert con.execute("SELECT json_extract(details, '$.n') FROM cases WHERE "
+                           "status = 'done'").fetchone()[0] == 2
+        con.close()
+        d = json.loads(row["details"], parse_constant=lambda c: pytest.fail(c))
+        assert d == {"stability_lost_dVbar": None, "n": 2, "partial": {"P_max_Pa": None}}
         np.testing.assert_array_equal(st.read_curve(row)["P_Pa"], [0.0, 12.5])
         assert st.rows(status="failed")[0]["error"] == "DesignError: bad"
         n = st.export_csv(tmp_path / "out.csv")

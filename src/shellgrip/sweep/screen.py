@@ -528,7 +528,8 @@ def provisional_regime(details) -> tuple[int, bool, float] | None:
     m_dc, m_cf = float(m_dc), float(m_cf)
     if not (math.isfinite(m_dc) and math.isfinite(m_cf)):
         return None
-    end = float(part.get("dVbar_end", math.nan))
+    end = part.get("dVbar_end")
+    end = math.nan if end is None else float(end)
     if m_dc > thr["dc"]:
         return int(Regime.DESTRUCTIVE), True, end
     return int(Regime.CONSTRUCTIVE if m_cf > thr["cf"] else Regime.FILM), False, end

@@ -29,6 +29,8 @@ import sqlite3
 import time
 from pathlib import Path
 
+from shellgrip.jsonable import to_jsonable
+
 SCHEMA_VERSION = 1
 
 STATUSES = ("pending", "running", "done", "failed", "unavailable")
@@ -239,7 +241,8 @@ class SweepStore:
                 f"UPDATE cases SET status=?, {', '.join(f'{c}=?' for c in METRIC_COLUMNS)}, "
                 "details=?, attempts=?, error=?, finished_at=?, elapsed_s=?, worker=?, "
                 "curve_path=? WHERE key=?",
-                [status, *vals, json.dumps(result.get("details") or {}, default=_json_default),
+                [status, *vals, json.dumps(to_jsonable(result.get("details") or {}),
+                                           default=_json_default, allow_nan=False),
                  attempts, result.get("error"), time.time(), result.get("elapsed_s"),
                  result.get("worker"), curve_path, key])
 
