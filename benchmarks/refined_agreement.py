@@ -20,7 +20,9 @@ no rerun is needed, because the classification is a pure function of those two n
 
 ``--rescreen`` classifies the screen rows by the current rules instead of the class they
 stored (``benchmarks/rescreen.py``'s ``reapply``, from the stored axisymmetric paths), so
-a draw made under earlier rules tests the current ones.
+a draw made under earlier rules tests the current ones.  ``--uncertain-margin M`` marks
+uncertain the screen rows whose certainty is below M instead of the store's own flags
+(the map column then shows the 3D class there, as a map screened at margin M would).
 """
 
 from __future__ import annotations
@@ -95,6 +97,8 @@ def main() -> None:
     ap.add_argument("extra", nargs="*")
     ap.add_argument("--rescreen", action="store_true",
                     help="classify the screen rows by the current rules, not as stored")
+    ap.add_argument("--uncertain-margin", type=float, default=None,
+                    help="uncertain: certainty below this (default: as stored)")
     ap.add_argument("--cf-at", choices=("end", "max"), default="end",
                     help="read the 3D runs' class on M_CF at the end (as stored) or on "
                          "M_CF_max")
@@ -114,6 +118,9 @@ def main() -> None:
                 res = reapply(st, r)[0]
                 r.update(regime=int(res.regime), certainty=res.certainty,
                          uncertain=int(res.uncertain))
+    if a.uncertain_margin is not None:
+        for r in screen.values():
+            r["uncertain"] = int(r["certainty"] < a.uncertain_margin)
     shell = defaultdict(list)
     for rows in [main_rows] + [_rows(p)[0] for p in a.extra]:
         for r in rows:
@@ -122,7 +129,9 @@ def main() -> None:
                 shell[_key(r["hbar"], r["tbar"])].append(r)
 
     print(f"3D classes read at cf_at = {a.cf_at}; screen classes "
-          + ("by the current rules" if a.rescreen else "as stored"))
+          + ("by the current rules" if a.rescreen else "as stored")
+          + ("" if a.uncertain_margin is None
+             else f"; uncertain: certainty < {a.uncertain_margin:g}"))
     print("| hbar | tbar | screen (certainty) | check N | 3D | finest N | 3D | M_DC | M_CF | "
           "M_CF_max |")
     print("|---|---|---|---|---|---|---|---|---|---|")
