@@ -233,6 +233,12 @@ def test_provisional_regime_of_a_stopped_3d_run():
     assert provisional_regime(json.dumps({"partial": part})) == (2, False, -0.5)
     part.update(M_CF=0.02)
     assert provisional_regime({"partial": part}) == (3, False, -0.5)
+    # a run read at M_CF_max (the default since session 22) is read so when it stopped too
+    part.update(M_CF_max=0.4, thresholds={**thr, "cf_at": "max"})
+    assert provisional_regime({"partial": part}) == (2, False, -0.5)
+    part.update(thresholds={**thr, "cf_at": "end"})
+    assert provisional_regime({"partial": part}) == (3, False, -0.5)
+    part.pop("M_CF_max")
     part.update(M_CF=float("nan"))
     assert provisional_regime({"partial": part}) is None
     assert provisional_regime({"traceback": "..."}) is None

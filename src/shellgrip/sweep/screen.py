@@ -134,11 +134,11 @@ CLAMP_RATIO = 2.1
 LATE_ONSET_HBAR = 5.0
 
 
-def late_onset(hbar: float, stroke: float = 0.84) -> float:
+def late_onset(hbar: float, stroke: float = 0.84, per_hbar: float = LATE_ONSET_HBAR) -> float:
     """|dVbar| of a first n = 2 bifurcation beyond which rule 2 expects film deformation:
-    ``stroke - LATE_ONSET_HBAR * hbar`` (0.50 at hbar 0.068, 0.34 at 0.1 for the default
-    stroke 0.84)."""
-    return stroke - LATE_ONSET_HBAR * hbar
+    ``stroke - per_hbar * hbar`` (0.50 at hbar 0.068, 0.34 at 0.1 for the default stroke
+    0.84 and :data:`LATE_ONSET_HBAR`)."""
+    return stroke - per_hbar * hbar
 
 
 #: scale of the certainty term of rule 2, |s_B - late_onset| / ONSET_SCALE: with the
@@ -223,7 +223,7 @@ def screen_regime(
     if n_B == 2 and hbar is None:
         raise ValueError("a first bifurcation with n = 2 needs the design's hbar (rule 2: "
                          "shellgrip.sweep.screen.late_onset)")
-    s_late = None if n_B != 2 else stroke - late_onset_hbar * hbar
+    s_late = late_onset(hbar, stroke, late_onset_hbar) if n_B == 2 else None
     keep = s <= s_B + 1e-12 if s_B is not None else np.ones(s.size, bool)
     if keep.sum() >= 2 and np.ptp(s[keep]) >= dv_step:
         m_dc, k = drop_metric(v[keep], p[keep], dv_step)
@@ -519,10 +519,14 @@ def provisional_regime(details) -> tuple[int, bool, float] | None:
     its stop (``details`` of its store row, JSON text or dict, with ``partial`` = the
     deflation summary); None without them.  ``final``: M_DC already exceeds its threshold,
     so the run is destructive whatever the rest of the stroke does; otherwise the class
-    (constructive if M_CF exceeds its threshold, else film deformation) is provisional."""
+    (constructive if the classifying M_CF exceeds its threshold, else film deformation) is
+    provisional.  The classifying M_CF is the run's own reading (``thresholds.cf_at``:
+    M_CF_max for "max", where it is stored; M_CF at the stop otherwise)."""
     part = _json(details).get("partial") or {}
     thr = part.get("thresholds") or {}
     m_dc, m_cf = part.get("M_DC"), part.get("M_CF")
+    if thr.get("cf_at") == "max" and part.get("M_CF_max") is not None:
+        m_cf = part["M_CF_max"]
     if m_dc is None or m_cf is None or not thr:
         return None
     m_dc, m_cf = float(m_dc), float(m_cf)
