@@ -211,6 +211,7 @@ def run_cmd(
     if resume and cf_at is not None and not screen:
         raise typer.BadParameter("a resumed sweep keeps its stored settings (its 3D cases "
                                  "carry their own cf_at)", param_hint="--cf-at")
+    stored = stored_cf_at(store)  # without --cf-at a rerun keeps the store's own reading
     if resume:
         if not store.exists():
             raise ValueError(f"--resume: store {store} does not exist")
@@ -224,10 +225,9 @@ def run_cmd(
                                 spacing=spacing, designs=design, solver=solver, mesh=mesh,
                                 to=to, dv_step=dv_step, dc_threshold=dc_threshold,
                                 cf_threshold=cf_threshold, uncertain_margin=uncertain_margin,
-                                cf_at=None if screen else cf_at,
-                                cf_at_fallback=stored_cf_at(store))
+                                cf_at=None if screen else cf_at, cf_at_fallback=stored)
     if screen and cf_at is None:
-        cf_at = stored_cf_at(store) or "max"
+        cf_at = stored or "max"
     log = (lambda m: echo(m, quiet=True)) if json_out else echo
     rep = run_sweep(defn, store, workers=workers, scheduler=scheduler,
                     retry_failed=retry_failed, progress=progress, log=log)
