@@ -375,11 +375,14 @@ def test_resolving_mesh_gives_six_nodes_per_screened_wave():
         return {"details": {"first_bifurcation": None if n is None else {"n": n}}}
 
     assert resolving_mesh(row(2), 16) == 16          # n = 2 needs 12 nodes
+    assert resolving_mesh(row(2), None) is None      # the default mesh resolves it
     assert resolving_mesh(row(None), 16) == 16       # no bifurcation: nothing to resolve
-    assert resolving_mesh(row(6), 16) == 36
-    assert resolving_mesh(row(5), 16) == 32          # 30, rounded up to a multiple of 4
-    assert resolving_mesh(row(5), None) is None      # default mesh (32) resolves n <= 5
-    assert resolving_mesh(row(7), None) == 44
+    # n >= 3: at least 44 nodes (the mixed zone's snaps, MIN_HIGHER_MODE_MESH), else 6 n
+    # rounded up to a multiple of 4
+    for n in (3, 5, 6, 7):
+        assert resolving_mesh(row(n), 16) == 44 and resolving_mesh(row(n), None) == 44
+    assert resolving_mesh(row(8), 16) == 48
+    assert resolving_mesh(row(5), 44) == 44 and resolving_mesh(row(3), 16, max_mesh=40) == 40
     assert resolving_mesh(row(9), 16) == 48          # capped: stays under-resolved
     assert resolving_mesh(row(17), 16, max_mesh=64) == 64
     assert resolving_mesh(row(17), 64) == 64         # never coarser than asked for
@@ -389,9 +392,9 @@ def test_resolving_mesh_gives_six_nodes_per_screened_wave():
 
 def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_path,
                                                                        monkeypatch):
-    # four screened designs, first bifurcation n = 5 and n = 7 (uncertain), n = 6 and
-    # n = 2 (drawn at random): the 3D stage asks for 32, 44, 36 and 16 equator nodes
-    # (--shell-mesh 16) and runs the uncertain ones first, finest mesh first (longest
+    # four screened designs, first bifurcation n = 5 and n = 9 (uncertain), n = 8 and
+    # n = 2 (drawn at random): the 3D stage asks for 44, 48 (capped), 48 and 16 equator
+    # nodes (--shell-mesh 16) and runs the uncertain ones first, finest mesh first (longest
     # first: the map's wall time), then the random ones coarsest mesh first (most designs
     # done when stopped part way); with resolve_mode off all get 16
     import shellgrip.sweep.executors as ex
@@ -403,7 +406,7 @@ def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_pat
              for h in (0.02, 0.03, 0.06, 0.04)]
     with SweepStore(tmp_path / "s.sqlite") as st:
         st.add_cases(cases)
-        for c, n, unc in zip(cases, (6, 5, 2, 7), (0, 1, 0, 1), strict=True):
+        for c, n, unc in zip(cases, (8, 5, 2, 9), (0, 1, 0, 1), strict=True):
             st.record_result(c.key, {"key": c.key, "status": "done", "metrics": {
                 "regime": 2, "certainty": 0.1 if unc else 0.9, "uncertain": unc},
                 "details": {"first_bifurcation": {"n": n, "dVbar": -0.3}}}, attempts=1)
@@ -423,8 +426,8 @@ def test_screen_stage_sends_each_design_to_a_mesh_that_resolves_its_mode(tmp_pat
     monkeypatch.setattr(ex, "run_sweep", fake_run_sweep)
     defn = SweepDefinition(tuple(cases), "list")
     info = run_screen_stage(defn, tmp_path / "s.sqlite", shell_mesh=16, check_random=4)
-    assert sent[-1] == [(0.04, 44), (0.03, 32), (0.06, 16), (0.02, 36)]
-    assert info["meshes"] == {"16": 1, "32": 1, "36": 1, "44": 1}
+    assert sent[-1] == [(0.04, 48), (0.03, 44), (0.06, 16), (0.02, 48)]
+    assert info["meshes"] == {"16": 1, "44": 1, "48": 2}
     assert info["sent_to_3d"] == 4
     # nothing recorded in 3D (the run is faked): 0 of 0
     assert "random check the screen agrees on 0 of 0, the map on 0 of 0" in info["message"]

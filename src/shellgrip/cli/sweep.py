@@ -154,8 +154,8 @@ def run_cmd(
     resolve_mode: bool = typer.Option(True, help="with --screen: a design whose screened "
                                                  "bifurcation mode n needs more than "
                                                  "--shell-mesh gets 6 n equator nodes "
-                                                 "(rounded up to a multiple of 4), up to "
-                                                 "--max-shell-mesh."),
+                                                 "(rounded up to a multiple of 4; at least "
+                                                 "44 for n >= 3), up to --max-shell-mesh."),
     max_shell_mesh: int = typer.Option(48, help="with --screen: the finest 3D mesh "
                                                 "--resolve-mode chooses (a multiple of 4)."),
     check_random: int = typer.Option(0, help="with --screen: also run this many randomly "

@@ -350,6 +350,13 @@ MAX_RESOLVING_MESH = 48
 #: equator nodes of the 3D default mesh (``shellgrip.shell.gripper.GripperMesh()``)
 DEFAULT_SHELL_MESH = 32
 
+#: the least 3D mesh (equator nodes) :func:`resolving_mesh` gives a design whose first
+#: bifurcation has n >= 3 (rule 3's designs): in the mixed zone (hbar 0.030-0.043, n =
+#: 3-6) every near-snap refined by session 22 -- nine designs with M_DC 0.09-0.15 on 32-36
+#: nodes, constructive or film there -- was a snap (M_DC 0.16-0.31) on 44-48
+#: (docs/sweep.md, session 22), so 6 n nodes are not enough there.  Measured, not derived.
+MIN_HIGHER_MODE_MESH = 44
+
 
 def resolving_mesh(screen_row, base: int | None = None,
                    max_mesh: int = MAX_RESOLVING_MESH) -> int | None:
@@ -358,15 +365,21 @@ def resolving_mesh(screen_row, base: int | None = None,
     bifurcation mode n needs more (:data:`NODES_PER_WAVE` nodes per wave, see
     :func:`resolves_screen_mode`), then ``NODES_PER_WAVE * n`` rounded up to a multiple
     of 4 and capped at ``max_mesh`` (a design whose mode needs more stays under-resolved,
-    and the agreement tally says so).  Returns ``base`` itself where it already resolves
-    the mode or the screen found no bifurcation."""
+    and the agreement tally says so); a first bifurcation with n >= 3 gets at least
+    :data:`MIN_HIGHER_MODE_MESH` nodes (capped at ``max_mesh`` too).  Returns ``base``
+    itself where it already resolves the mode and is fine enough, or the screen found no
+    bifurcation."""
     if max_mesh < 8 or max_mesh % 4:
         raise ValueError(f"max_mesh must be a multiple of 4 and >= 8, got {max_mesh}")
     n = (_json(screen_row["details"]).get("first_bifurcation") or {}).get("n")
     have = DEFAULT_SHELL_MESH if base is None else int(base)
-    if n is None or int(n) * NODES_PER_WAVE <= have:
+    if n is None:
         return base
     need = 4 * math.ceil(int(n) * NODES_PER_WAVE / 4)
+    if int(n) >= 3:
+        need = max(need, MIN_HIGHER_MODE_MESH)
+    if need <= have:
+        return base
     return max(have, min(need, max_mesh))
 
 
