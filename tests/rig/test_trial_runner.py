@@ -22,7 +22,9 @@ runner = CliRunner()
 
 def _run_cli(*args):
     res = runner.invoke(app, ["rig", "run", *map(str, args), "--json"])
-    # stdout carries exactly one JSON object (progress goes to stderr)
+    # stdout carries exactly one JSON object (progress goes to stderr); when it does not,
+    # show what the command said (session 22 saw this fail once, not reproduced)
+    assert "{" in res.stdout, f"exit {res.exit_code}: {res.output[-2000:]!r} {res.exception!r}"
     start = res.stdout.index("{")
     return res, json.loads(res.stdout[start:])
 
