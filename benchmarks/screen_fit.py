@@ -65,26 +65,29 @@ def main() -> None:
                 if r["N"] >= a.min_mesh:
                     shell[k].append(r)
 
-    table = []
+    table, open_stores = [], {}
     for k in sorted(shell):
         if k not in screen:
             continue
         finest = max(r["N"] for r in shell[k])
-        classes = [c for c in (_class(r, a.cf_at) for r in shell[k] if r["N"] == finest)
-                   if c is not None]
-        if not classes:
+        ref, c3 = next(((r, c) for r in shell[k] if r["N"] == finest
+                        and (c := _class(r, a.cf_at)) is not None), (None, None))
+        if ref is None:
             continue
-        ref = next(r for r in shell[k] if r["N"] == finest and _class(r, a.cf_at))
         path, row = screen[k]
-        with SweepStore(path, readonly=True) as st:
-            res, n = reapply(st, row)
+        if path not in open_stores:
+            open_stores[path] = SweepStore(path, readonly=True)
+        res, n = reapply(open_stores[path], row)
         stroke = json.loads(row["settings"])["to"]
-        s_B = None if n is None else abs(res.onset_dVbar)
-        table.append({"key": k, "N": finest, "c3": classes[0], "screen": int(res.regime),
+        bif = json.loads(row["details"]).get("first_bifurcation")
+        s_B = None if bif is None else abs(bif["dVbar"])
+        table.append({"key": k, "N": finest, "c3": c3, "screen": int(res.regime),
                       "certainty": res.certainty, "n": n, "s_B": s_B,
-                      "room": None if s_B is None else (stroke - s_B) / k[0],
+                      "room": None if s_B is None else (stroke - s_B) / row["hbar"],
                       "kappa": film_clamp_ratio(design_from_spec(json.loads(row["design"]))),
                       "M_DC": ref["M_DC"], "M_CF": ref["M_CF"], "M_CF_max": _top(ref)})
+    for st in open_stores.values():
+        st.close()
 
     print(f"3D references: finest run on >= {a.min_mesh} nodes, read at cf_at = {a.cf_at}; "
           f"screen: the current rules")

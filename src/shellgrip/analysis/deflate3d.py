@@ -179,7 +179,7 @@ class Deflate3DOptions:
     # not in the repr: the checkpoint's tag hashes repr(options), and the classification
     # does not change the path (a run resumes whatever cf_at, and checkpoints written
     # before the option existed stay valid)
-    cf_at: str = field(default="max", repr=False)
+    cf_at: str = field(default=regimes.DEFAULT_CF_AT, repr=False)
     snapshot_dv: float = 0.04
     rtol: float = 1e-6
     turn_back: float = 0.05
@@ -1264,7 +1264,7 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
 
 def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log,
             resume: bool = False, energy_excess: str | None = None,
-            newton: str | None = None, cf_at: str = "max") -> dict:
+            newton: str | None = None, cf_at: str | None = None) -> dict:
     """What ``shellgrip deflate --solver shell`` runs: :func:`deflate3d`, its summary dict
     (the JSON fields of issue 5).
 
@@ -1272,7 +1272,8 @@ def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log
     mode file (.npz, :func:`shellgrip.shell.imperfections.file_imperfection`, scaled to
     0.01 h when it holds a ``mode``).  ``mesh``: the equator node count N or None.
     ``energy_excess``: "stop" or "project", ``newton``: "full" or "modified" (None: the
-    options' defaults); ``cf_at``: "end" or "max" (:attr:`Deflate3DOptions.cf_at`)."""
+    options' defaults); ``cf_at``: "end" or "max" (:attr:`Deflate3DOptions.cf_at`; None:
+    its default)."""
     text = str(imperfection).strip()
     amp, path = 0.01, None
     if text.lower() == "none":
@@ -1295,13 +1296,14 @@ def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log
         raise ValueError(f"--energy-excess must be stop or project, got {energy_excess!r}")
     if newton is not None and newton not in ("full", "modified"):
         raise ValueError(f"--newton must be full or modified, got {newton!r}")
-    if cf_at not in CF_AT:
+    if cf_at is not None and cf_at not in CF_AT:
         raise ValueError(f"--cf-at must be end or max, got {cf_at!r}")
     extra = {} if energy_excess is None else {"energy_excess": energy_excess}
     if newton is not None:
         extra["newton"] = newton
     opt = Deflate3DOptions(to=to, method=method, mesh=_mesh_option(mesh),
-                           imperfection=amp, imperfection_file=path, cf_at=cf_at, **extra)
+                           imperfection=amp, imperfection_file=path,
+                           cf_at=cf_at or regimes.DEFAULT_CF_AT, **extra)
     res = deflate3d(design, opt, out=out, progress=log if log is not None else False,
                     resume=resume)
     return res.summary()

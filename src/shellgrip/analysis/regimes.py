@@ -31,6 +31,8 @@ DV_STEP = 0.01
 #: the states of a run M_CF may be read at for the classification: at the end of the
 #: stroke, or its largest value along the stroke (M_CF_max); :func:`classifying_cf`
 CF_AT = ("end", "max")
+#: the reading that classifies unless told otherwise (since session 22; docs/sweep.md)
+DEFAULT_CF_AT = "max"
 
 
 class Regime(enum.IntEnum):

@@ -68,8 +68,7 @@ def register(app: typer.Typer) -> None:
             summary = run_cli(design, to=to, method=method or "dynamic",
                               imperfection=imperfection,
                               mesh=mesh, out=out, log=log, resume=resume,
-                              energy_excess=energy_excess, newton=newton,
-                              cf_at=cf_at or "max")
+                              energy_excess=energy_excess, newton=newton, cf_at=cf_at)
             if json_out:
                 emit_json(summary)
             else:

@@ -83,7 +83,9 @@ def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh
             settings[name] = val
     if settings.get("solver") == "shell":
         opts = dict(settings.get("options", {}))
-        cf_at = cf_at or opts.get("cf_at") or cf_at_fallback or "max"
+        from shellgrip.analysis.regimes import DEFAULT_CF_AT
+
+        cf_at = cf_at or opts.get("cf_at") or cf_at_fallback or DEFAULT_CF_AT
         opts.pop("cf_at", None)
         settings["options"] = opts if cf_at == "end" else {**opts, "cf_at": cf_at}
     elif cf_at is not None:
@@ -204,7 +206,7 @@ def run_cmd(
                                  param_hint="--check-random")
     if check_random and not screen:
         raise typer.BadParameter("only with --screen", param_hint="--check-random")
-    from shellgrip.analysis.regimes import CF_AT
+    from shellgrip.analysis.regimes import CF_AT, DEFAULT_CF_AT
 
     if cf_at is not None and cf_at not in CF_AT:
         raise typer.BadParameter(f"expected end or max, got {cf_at!r}", param_hint="--cf-at")
@@ -227,7 +229,7 @@ def run_cmd(
                                 cf_threshold=cf_threshold, uncertain_margin=uncertain_margin,
                                 cf_at=None if screen else cf_at, cf_at_fallback=stored)
     if screen and cf_at is None:
-        cf_at = stored or "max"
+        cf_at = stored or DEFAULT_CF_AT
     log = (lambda m: echo(m, quiet=True)) if json_out else echo
     rep = run_sweep(defn, store, workers=workers, scheduler=scheduler,
                     retry_failed=retry_failed, progress=progress, log=log)
@@ -259,7 +261,7 @@ def run_cmd(
 def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None, log=None,
                      shell_mesh: int | None = None, check_random: int = 0, seed: int = 0,
                      resolve_mode: bool = True, max_shell_mesh: int | None = None,
-                     cf_at: str = "max"):
+                     cf_at: str | None = None):
     """3D runs for the designs the axisymmetric screen of ``defn`` marked uncertain
     (``shell_mesh``: their equator nodes; None: the 3D default mesh), then for
     ``check_random`` designs drawn at random (``seed``) from all screened designs, to
@@ -270,8 +272,8 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     ``shell_mesh`` cannot represent gets a finer mesh, 4 n equator nodes up to
     ``max_shell_mesh`` (:func:`shellgrip.sweep.screen.resolving_mesh`); a 3D run that
     cannot form the screen's mode is no check of the screen.  ``cf_at``: which ovalisation
-    classifies the 3D runs (``Deflate3DOptions.cf_at``; "end" keeps the case keys of the
-    stores made before session 22).
+    classifies the 3D runs (``Deflate3DOptions.cf_at``; None: its default; "end" keeps the
+    case keys of the stores made before session 22).
 
     The 3D runs go uncertain designs first, finest mesh first (the longest runs start
     first, so the pool's workers finish together: the map's wall time), then the random
@@ -322,6 +324,9 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
 
     order = sorted(range(len(chosen)), key=run_order)
     chosen, meshes = [chosen[i] for i in order], [meshes[i] for i in order]
+    from shellgrip.analysis.regimes import DEFAULT_CF_AT
+
+    cf_at = cf_at or DEFAULT_CF_AT
     opts = {} if cf_at == "end" else {"cf_at": cf_at}
     cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=m, options=opts))
                   for c, m in zip(chosen, meshes, strict=True))
