@@ -63,3 +63,5 @@ def test_deflate_arclength_method(tmp_path):
     assert r.exit_code == 2 and "method must be one of" in r.output
     r = runner.invoke(app, ["deflate", "--to", "0.05", "--cf-at", "max", "--quiet"])
     assert r.exit_code == 2 and "only with --solver shell" in r.output
+    r = runner.invoke(app, ["deflate", "--to", "0.05", "--stop-when-decided", "--quiet"])
+    assert r.exit_code == 2 and "only with --solver shell" in r.output

@@ -294,6 +294,57 @@ def test_cf_at_max_classifies_on_the_largest_ovalisation():
     assert len(tags) == 1
 
 
+def test_decided_drop_needs_the_drop_past_the_threshold_and_the_snap_over():
+    """The early end of a run (stop_when_decided): only a resampled drop above the M_DC
+    threshold whose snap is over (the last resampled step drops by less) decides."""
+    from shellgrip.analysis.deflate3d import decided_drop
+
+    opt = Deflate3DOptions(stop_when_decided=True)
+    dv = -np.linspace(0.0, 0.5, 251)  # readings every 0.002, resampled every 0.01
+    rise = 100.0 * np.abs(dv)
+    assert decided_drop(dv, rise, opt) is None  # no drop
+    snap = np.where(np.abs(dv) < 0.3, rise, 0.5 * rise)  # -50 % over one resampling step
+    k = int(np.searchsorted(np.abs(dv), 0.3))
+    # the drop is read once the readings have passed the next resampled point ...
+    assert decided_drop(dv[:k], snap[:k], opt) is None
+    # ... and the step after it is no drop
+    assert decided_drop(dv[:k + 5], snap[:k + 5], opt) is None
+    why = decided_drop(dv[:k + 10], snap[:k + 10], opt)
+    assert why is not None and "M_DC 0.483" in why and "-0.29" in why  # (29 - 15) / 29
+    small = np.where(np.abs(dv) < 0.3, rise, 0.9 * rise)  # -10 %: below the threshold
+    assert decided_drop(dv, small, opt) is None
+    assert decided_drop(dv[:3], snap[:3], opt) is None  # too short a curve
+    with pytest.raises(ValueError, match="stop_when_decided"):
+        Deflate3DOptions(stop_when_decided="yes")
+    # it does not change the path: a checkpoint resumes either way
+    from shellgrip.analysis.deflate3d import _Checkpoint
+
+    tags = {_Checkpoint(Path("."), GripperDesign(), Deflate3DOptions(stop_when_decided=b)).tag
+            for b in (True, False)}
+    assert len(tags) == 1
+
+
+def test_a_run_ended_once_decided_is_the_full_runs_prefix():
+    """A thin shell with a thick film snaps (destructive, SPEC section 5); with
+    stop_when_decided the run ends after the snap, and its readings are the full run's
+    first ones, with the same class, M_DC and onset (a very coarse mesh: the class is
+    this mesh's, the identity is what is tested)."""
+    design = GripperDesign.from_normalized(0.01, 0.05)
+    # the SPEC rate (0.84 in 20 s) over the first 0.65 of the stroke
+    opt = Deflate3DOptions(mesh=GripperMesh(8, 2, 2), to=0.65, period=20.0 * 0.65 / 0.84)
+    full = deflate3d(design, opt, progress=False)
+    short = deflate3d(design, replace(opt, stop_when_decided=True), progress=False)
+    assert full.regime == short.regime == 1 and full.decided is None
+    k = len(short.dVbar)
+    assert k < 0.9 * len(full.dVbar) and abs(short.dVbar[-1]) < 0.6
+    np.testing.assert_array_equal(short.dVbar, full.dVbar[:k])
+    np.testing.assert_array_equal(short.P, full.P[:k])
+    assert short.M_DC == full.M_DC and short.onset == full.onset
+    s = short.summary()
+    assert s["completed"] is False and s["stopped"] is None and "M_DC" in s["decided"]
+    assert "class decided" in s["regime_name"]
+
+
 def test_a_run_interrupted_in_contact_resumes_with_its_contact_sides(tmp_path):
     """The same as the resume test above, but killed after the film has touched the shell
     (a very coarse mesh and dt_max 0.2 s, so the stroke to -0.5 takes 64 increments and

@@ -160,6 +160,38 @@ def test_3d_sweeps_read_at_m_cf_max_unless_told_end(tmp_path):
         st.add_cases(top.cases)
     assert stored_cf_at(tmp_path / "old.sqlite") is None  # mixed: no single reading
 
+def test_stop_when_decided_is_a_3d_option_with_keys_of_its_own(tmp_path):
+    from shellgrip.cli.sweep import build_definition, stored_shell_option
+    from shellgrip.sweep import SweepStore
+
+    kw = dict(config=None, grid=None, hbar=None, tbar=None, spacing=None,
+              designs=["0.05,0.04"], solver="shell", mesh=16, to=None, dv_step=None,
+              dc_threshold=None, cf_threshold=None, uncertain_margin=None)
+    full, short = build_definition(**kw), build_definition(**kw, stop_when_decided=True)
+    # off adds nothing: the keys of every case made before the option
+    assert full.cases[0].settings.options == {"cf_at": "max"}
+    assert short.cases[0].settings.options == {"cf_at": "max", "stop_when_decided": True}
+    assert short.cases[0].key != full.cases[0].key
+    assert build_definition(**kw, stop_when_decided=False).cases[0].key == full.cases[0].key
+    toml = tmp_path / "s.toml"
+    toml.write_text('designs = [[0.05, 0.04]]\n[settings]\noptions = {stop_when_decided = '
+                    'true}\n')
+    cfg = {**kw, "designs": None, "config": toml}
+    assert build_definition(**cfg).cases[0].key == short.cases[0].key  # the file's
+    assert build_definition(**cfg, stop_when_decided=False).cases[0].key == full.cases[0].key
+    with pytest.raises(ValueError, match="only for 3D"):
+        build_definition(**{**kw, "solver": "axisym"}, stop_when_decided=True)
+    # a store's own 3D rows decide when no flag is given (cli: run_cmd)
+    path = tmp_path / "s.sqlite"
+    assert stored_shell_option(path, "stop_when_decided", False) is None
+    with SweepStore(path) as st:
+        st.add_cases(short.cases)
+    assert stored_shell_option(path, "stop_when_decided", False) is True
+    with SweepStore(path) as st:
+        st.add_cases(full.cases)
+    assert stored_shell_option(path, "stop_when_decided", False) is None  # mixed
+
+
 def test_3d_cases_naming_no_cf_at_read_at_the_end(monkeypatch):
     # the rows of stores made before session 22 have no cf_at in their options and were
     # classified at the end of the stroke; the case function keeps that meaning

@@ -154,6 +154,17 @@ class Deflate3DOptions:
             halved over the last 3 iterations is given up and retried with a smaller dt
             (0: off, the default; ``DynamicsOptions.stall_check``: faster where many
             steps stall, but it moved the snap of a destructive design).
+        stop_when_decided: end the run as soon as its class can no longer change: when
+            the curve so far, resampled at ``dv_step``, already drops by more than
+            ``dc_threshold`` between two readings (:func:`decided_drop`).  M_DC only grows
+            as the stroke goes on and a design with M_DC above the threshold is
+            destructive whatever M_CF does (SPEC section 5), so the class is the one the
+            whole stroke would give; M_DC, M_CF, M_CF_max and the onset are those of the
+            stroke up to there (the summary's ``decided`` says where; ``completed`` is
+            false).  Off by default (SPEC's runs go to the end of the stroke); for
+            sweeps, which need the class (``shellgrip sweep run --stop-when-decided``).
+            Constructive and film-deformation classes are never decided early: a later
+            snap or a later ovalisation can still change them.
     """
 
     to: float = 0.84
@@ -190,6 +201,8 @@ class Deflate3DOptions:
     energy_excess: str = "stop"
     newton: str = "modified"
     stall_check: int = 0
+    # not in the repr (the checkpoint's tag): the path up to the stop is the same either way
+    stop_when_decided: bool = field(default=False, repr=False)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -214,6 +227,9 @@ class Deflate3DOptions:
             raise ValueError(f"newton must be 'full' or 'modified', got {self.newton!r}")
         if self.cf_at not in CF_AT:
             raise ValueError(f"cf_at must be one of {CF_AT}, got {self.cf_at!r}")
+        if not isinstance(self.stop_when_decided, bool):
+            raise ValueError(f"stop_when_decided must be True or False, got "
+                             f"{self.stop_when_decided!r}")
 
 
 @dataclass(frozen=True)
@@ -229,6 +245,8 @@ class Deflation3D:
         (:class:`~shellgrip.analysis.regimes.Onset`), onset_nonaxisym_dVbar (first
         increment with M_CF > 0.01: the 3D departure from axisymmetry).
         stopped: None if the stroke was completed, else the reason.
+        decided: None, or where a run with ``options.stop_when_decided`` ended because its
+            class could no longer change (the stroke is then not completed, nor stopped).
     """
 
     design: object
@@ -264,6 +282,7 @@ class Deflation3D:
     energy_removed: float = 0.0
     energy_projections: int = 0
     rejections: dict = field(default_factory=dict)
+    decided: str | None = None
 
     def _first_contact(self) -> int | None:
         """Index of the first increment where the film touches the shell (gap <= 0: the
@@ -329,7 +348,8 @@ class Deflation3D:
             "cavity_closed": self.cavity_closed,
             "P_max_Pa": float(np.max(self.P)) if self.P.size else math.nan,
             "dVbar_end": float(self.dVbar[-1]) if self.dVbar.size else math.nan,
-            "completed": self.stopped is None, "stopped": self.stopped,
+            "completed": self.stopped is None and self.decided is None,
+            "stopped": self.stopped, "decided": self.decided,
             "increments": self.increments, "elapsed_s": self.elapsed_s,
             "timings_s": self.timings,
             "kinetic_to_strain_max": _ke_ratio(self.kinetic, self.strain),
@@ -603,8 +623,12 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         if progress:
             progress(f"[deflate3d] inc {k:4d}  t = {t:7.3f} s  dVbar = {dv:+.4f}  "
                      f"P = {P:9.2f} Pa  Newton {it}")
+        if options.stop_when_decided:
+            why = decided_drop(rec["dv"], rec["P"], options)
+            if why is not None:
+                raise _ClassDecided(why, u)
 
-    stopped = None
+    stopped = decided = None
     diagnostics: dict = {}
     t_path = time.perf_counter()
     u_end = None
@@ -625,6 +649,11 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         u_end = exc.u
         if progress:
             progress(f"[deflate3d] stopped: {stopped}")
+    except _ClassDecided as exc:
+        decided = str(exc)
+        u_end = exc.u
+        if progress:
+            progress(f"[deflate3d] class decided: {decided}")
     finally:  # also on Ctrl-C: the state of the last finished increment
         if ckpt is not None:
             ckpt.save()
@@ -638,6 +667,11 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
     arr = {k: np.array(v) for k, v in rec.items()}
     metrics = final_metrics(arr["dv"], arr["P"], arr["eq"], eq_ref, options, stopped,
                             gap=arr["gap"], on_shell=arr["on_shell"])
+    if decided is not None:
+        if metrics["regime"] != int(regimes.Regime.DESTRUCTIVE):  # the same curve's M_DC
+            raise AssertionError(f"a run decided as destructive classified as "
+                                 f"{metrics['regime_name']!r}")
+        metrics["regime_name"] += f" (class decided: {decided})"
     elapsed = time.perf_counter() - t_start
     files = dict(writer.files)
     res = Deflation3D(
@@ -652,7 +686,8 @@ def deflate3d(design, options: Deflate3DOptions = Deflate3DOptions(), out=None,
         contact_gap=arr["gap"], film_on_shell=arr["on_shell"],
         energy_removed=float(diagnostics.get("energy_removed_J", 0.0)),
         energy_projections=int(diagnostics.get("energy_projections", 0)),
-        rejections={k: int(diagnostics.get(k, 0)) for k in REJECTION_KEYS}, **metrics)
+        rejections={k: int(diagnostics.get(k, 0)) for k in REJECTION_KEYS},
+        decided=decided, **metrics)
     if out is not None:
         if u_end is not None and rec["t"]:
             writer.maybe_snapshot(len(rec["t"]) - 1, rec["t"][-1], rec["dv"][-1], u_end, 0.0,
@@ -813,6 +848,41 @@ class _PathStopped(RuntimeError):
     def __init__(self, message, u):
         super().__init__(message)
         self.u = u
+
+
+class _ClassDecided(Exception):
+    """Raised by a run with ``stop_when_decided`` once its class cannot change."""
+
+    def __init__(self, message, u):
+        super().__init__(message)
+        self.u = u
+
+
+def decided_drop(dv, P, options) -> str | None:
+    """Why the class of a run whose readings so far are ``dv``, ``P`` can no longer
+    change, or None: the curve resampled at ``options.dv_step``
+    (:func:`shellgrip.analysis.regimes.resample_uniform`) already drops by more than
+    ``options.dc_threshold`` between two readings, and the last resampled step drops by
+    less (the snap is over, so its largest drop -- M_DC and the onset of the whole stroke
+    unless a later snap drops further -- is among the readings).  Every resampled reading
+    lies at or before the last reading, and the readings that advance the stroke further
+    only add resampled readings beyond it, so that drop stays in the whole curve and M_DC
+    of the whole stroke is at least this large: destructive (SPEC section 5)."""
+    if len(dv) < 2 or abs(float(dv[-1]) - float(dv[0])) < 2 * options.dv_step:
+        return None  # as short as a curve :func:`final_metrics` leaves undetermined
+    v, p = np.asarray(dv, float), np.asarray(P, float)
+    m_dc, k = regimes.drop_metric(v, p, options.dv_step)
+    if k is None or m_dc <= options.dc_threshold:
+        return None
+    last = regimes.relative_drops(regimes.resample_uniform(v, p, options.dv_step)[1])[-1]
+    if not (last <= options.dc_threshold):  # still in the snap (NaN: P <= 0 there)
+        return None
+    v0 = float(dv[0])
+    return (f"M_DC {m_dc:.3g} > {options.dc_threshold:g} on the stroke up to dVbar "
+            f"{float(dv[-1]):.4f} (the drop after dVbar "
+            f"{v0 - k * options.dv_step if dv[-1] < v0 else v0 + k * options.dv_step:.2f}); "
+            "the rest of the stroke can only raise M_DC, so the run ended there "
+            "(stop_when_decided)")
 
 
 def _run_dynamic(model: GripperModel, o: Deflate3DOptions, timer: _Timer, log_state,
@@ -1264,7 +1334,8 @@ def deflate_shell(design, *, to: float = 0.84, out=None, mesh=None, log=None,
 
 def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log,
             resume: bool = False, energy_excess: str | None = None,
-            newton: str | None = None, cf_at: str | None = None) -> dict:
+            newton: str | None = None, cf_at: str | None = None,
+            stop_when_decided: bool = False) -> dict:
     """What ``shellgrip deflate --solver shell`` runs: :func:`deflate3d`, its summary dict
     (the JSON fields of issue 5).
 
@@ -1273,7 +1344,7 @@ def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log
     0.01 h when it holds a ``mode``).  ``mesh``: the equator node count N or None.
     ``energy_excess``: "stop" or "project", ``newton``: "full" or "modified" (None: the
     options' defaults); ``cf_at``: "end" or "max" (:attr:`Deflate3DOptions.cf_at`; None:
-    its default)."""
+    its default); ``stop_when_decided``: :attr:`Deflate3DOptions.stop_when_decided`."""
     text = str(imperfection).strip()
     amp, path = 0.01, None
     if text.lower() == "none":
@@ -1303,7 +1374,8 @@ def run_cli(design, *, to: float, method: str, imperfection: str, mesh, out, log
         extra["newton"] = newton
     opt = Deflate3DOptions(to=to, method=method, mesh=_mesh_option(mesh),
                            imperfection=amp, imperfection_file=path,
-                           cf_at=cf_at or regimes.DEFAULT_CF_AT, **extra)
+                           cf_at=cf_at or regimes.DEFAULT_CF_AT,
+                           stop_when_decided=bool(stop_when_decided), **extra)
     res = deflate3d(design, opt, out=out, progress=log if log is not None else False,
                     resume=resume)
     return res.summary()
@@ -1314,7 +1386,10 @@ def report_cli(summary: dict, echo) -> None:
     echo(f"3D deflation ({summary['method']}): hbar = {summary['hbar']:.4g}, "
          f"tbar = {summary['tbar']:.4g}, mesh {summary['mesh']}, "
          f"{summary['increments']} increments in {summary['elapsed_s']:.1f} s")
-    if not summary["completed"]:
+    if summary.get("decided"):
+        echo(f"ENDED at dVbar = {summary['dVbar_end']:.4f}, the class decided: "
+             f"{summary['decided']}")
+    elif not summary["completed"]:
         echo(f"STOPPED at dVbar = {summary['dVbar_end']:.4f}: {summary['stopped']} "
              "(results so far are kept)")
     at = summary.get("thresholds", {}).get("cf_at", "end")

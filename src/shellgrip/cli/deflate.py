@@ -43,6 +43,9 @@ def register(app: typer.Typer) -> None:
                                   "constructive / film deformation: max (M_CF_max over "
                                   "the stroke, the default) or end (M_CF at the end of "
                                   "the stroke)."),
+        stop_when_decided: bool = typer.Option(False, help="shell: end the run once its "
+                                               "class cannot change (M_DC past its "
+                                               "threshold and the snap over: destructive)."),
         quiet: bool = typer.Option(False, help="no progress lines."),
         json_out: bool = typer.Option(False, "--json", help="print one JSON object."),
     ):
@@ -58,6 +61,8 @@ def register(app: typer.Typer) -> None:
         from shellgrip.design import GripperDesign
 
         design = GripperDesign.from_normalized(hbar, tbar, R=quantity(R, "length", "mm", "--R"))
+        if solver != "shell" and stop_when_decided:
+            raise typer.BadParameter("only with --solver shell", param_hint="--stop-when-decided")
         if solver != "shell" and cf_at is not None:
             raise typer.BadParameter("only with --solver shell (the axisymmetric path has no "
                                      "ovalisation)", param_hint="--cf-at")
@@ -68,12 +73,13 @@ def register(app: typer.Typer) -> None:
             summary = run_cli(design, to=to, method=method or "dynamic",
                               imperfection=imperfection,
                               mesh=mesh, out=out, log=log, resume=resume,
-                              energy_excess=energy_excess, newton=newton, cf_at=cf_at)
+                              energy_excess=energy_excess, newton=newton, cf_at=cf_at,
+                              stop_when_decided=stop_when_decided)
             if json_out:
                 emit_json(summary)
             else:
                 report_cli(summary, echo)
-            if not summary["completed"]:
+            if not summary["completed"] and not summary["decided"]:
                 raise typer.Exit(1)
             return
         m = None

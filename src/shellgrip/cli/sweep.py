@@ -56,13 +56,16 @@ def _summary_table(report: dict, to_stderr: bool) -> None:
 
 def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh, to, dv_step,
                      dc_threshold, cf_threshold, uncertain_margin, cf_at: str | None = None,
-                     cf_at_fallback: str | None = None):
+                     cf_at_fallback: str | None = None, stop_when_decided: bool | None = None):
     """Sweep definition from a TOML file and flags (flags override the file).  ``cf_at``
     (the flag; 3D sweeps only, ValueError otherwise; None: the file's, else
     ``cf_at_fallback``, else "max"): "max" goes into the 3D settings' options
     (``Deflate3DOptions.cf_at``); "end" adds nothing, so the cases keep the keys of the
     stores made before session 22 (a 3D case whose options name no cf_at reads at the
-    end, :func:`shellgrip.sweep.cases.shell_case`)."""
+    end, :func:`shellgrip.sweep.cases.shell_case`).  ``stop_when_decided`` (the flag; 3D
+    sweeps only; None: the file's, else off): on goes into the options
+    (``Deflate3DOptions.stop_when_decided``), off adds nothing (the keys of every case
+    made before the option)."""
     from shellgrip.sweep.definition import (
         HBAR_RANGE,
         TBAR_RANGE,
@@ -88,9 +91,15 @@ def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh
         cf_at = cf_at or opts.get("cf_at") or cf_at_fallback or DEFAULT_CF_AT
         opts.pop("cf_at", None)
         settings["options"] = opts if cf_at == "end" else {**opts, "cf_at": cf_at}
+        settings["options"] = with_stop_option(
+            settings["options"], stop_when_decided if stop_when_decided is not None
+            else bool(opts.get("stop_when_decided", False)))
     elif cf_at is not None:
         raise ValueError("--cf-at is only for 3D cases: with --solver shell or --screen (the "
                          "axisymmetric path has no ovalisation)")
+    elif stop_when_decided:
+        raise ValueError("--stop-when-decided is only for 3D cases: with --solver shell or "
+                         "--screen")
     s = SweepSettings.from_dict(settings)
     if designs:
         pairs = []
@@ -113,18 +122,32 @@ def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh
     return grid_sweep(hr, tr, shape, spacing or g.get("spacing", "lin"), s)
 
 
-def stored_cf_at(store: Path) -> str | None:
-    """The ovalisation reading ("end" or "max") of the 3D rows already in ``store`` when
-    they all share one (a 3D case whose options name no cf_at reads at the end), else
-    None: a rerun on a store made before "max" became the default keeps its keys."""
+def with_stop_option(options: dict, stop_when_decided: bool) -> dict:
+    """3D case options with ``stop_when_decided`` set: present (True) only when on, so
+    the cases without it keep the keys they had before the option existed."""
+    out = {k: v for k, v in options.items() if k != "stop_when_decided"}
+    return {**out, "stop_when_decided": True} if stop_when_decided else out
+
+
+def stored_shell_option(store: Path, name: str, absent):
+    """The value of the 3D option ``name`` that every 3D row already in ``store`` shares
+    (a row whose options do not name it counts as ``absent``), else None (no store, no 3D
+    rows, or rows that differ): a rerun without the flag keeps the store's keys."""
     from shellgrip.sweep.store import SweepStore
 
     if not Path(store).exists():
         return None
     with SweepStore(store, readonly=True) as st:
-        found = {json.loads(r["settings"]).get("options", {}).get("cf_at", "end")
+        found = {json.dumps(json.loads(r["settings"]).get("options", {}).get(name, absent))
                  for r in st.rows(solver="shell")}
-    return found.pop() if len(found) == 1 else None
+    return json.loads(found.pop()) if len(found) == 1 else None
+
+
+def stored_cf_at(store: Path) -> str | None:
+    """The ovalisation reading ("end" or "max") of the 3D rows already in ``store`` when
+    they all share one (a 3D case whose options name no cf_at reads at the end), else
+    None: a rerun on a store made before "max" became the default keeps its keys."""
+    return stored_shell_option(store, "cf_at", "end")
 
 
 def register(app: typer.Typer) -> None:
@@ -175,6 +198,11 @@ def run_cmd(
                                          "stroke) or end (M_CF at the end of the stroke) "
                                          "[default: the reading of the 3D rows already in "
                                          "--store, else max]."),
+    stop_when_decided: bool = typer.Option(
+        None, "--stop-when-decided/--full-stroke",
+        help="3D: end a run once its class cannot change (M_DC past its threshold and the "
+             "snap over: destructive), or run every stroke to the end [default: what the "
+             "3D rows already in --store do, else --full-stroke]."),
     config: Path = typer.Option(None, help="TOML sweep file ([grid] or designs, [settings]); "
                                            "flags override it."),
     resume: bool = typer.Option(False, help="continue the sweep recorded in --store (its "
@@ -213,7 +241,12 @@ def run_cmd(
     if resume and cf_at is not None and not screen:
         raise typer.BadParameter("a resumed sweep keeps its stored settings (its 3D cases "
                                  "carry their own cf_at)", param_hint="--cf-at")
+    if resume and stop_when_decided is not None and not screen:
+        raise typer.BadParameter("a resumed sweep keeps its stored settings",
+                                 param_hint="--stop-when-decided")
     stored = stored_cf_at(store)  # without --cf-at a rerun keeps the store's own reading
+    if stop_when_decided is None:  # and without the flag, the store's own stroke
+        stop_when_decided = bool(stored_shell_option(store, "stop_when_decided", False))
     if resume:
         if not store.exists():
             raise ValueError(f"--resume: store {store} does not exist")
@@ -227,7 +260,8 @@ def run_cmd(
                                 spacing=spacing, designs=design, solver=solver, mesh=mesh,
                                 to=to, dv_step=dv_step, dc_threshold=dc_threshold,
                                 cf_threshold=cf_threshold, uncertain_margin=uncertain_margin,
-                                cf_at=None if screen else cf_at, cf_at_fallback=stored)
+                                cf_at=None if screen else cf_at, cf_at_fallback=stored,
+                                stop_when_decided=None if screen else stop_when_decided)
     if screen and cf_at is None:
         cf_at = stored or DEFAULT_CF_AT
     log = (lambda m: echo(m, quiet=True)) if json_out else echo
@@ -239,7 +273,8 @@ def run_cmd(
                                          progress=progress, log=log, shell_mesh=shell_mesh,
                                          check_random=check_random, seed=seed,
                                          resolve_mode=resolve_mode,
-                                         max_shell_mesh=max_shell_mesh, cf_at=cf_at)
+                                         max_shell_mesh=max_shell_mesh, cf_at=cf_at,
+                                         stop_when_decided=stop_when_decided)
         with SweepStore(store, readonly=True) as st:
             out["counts"], out["timings"] = st.counts(), st.timings()
     if map_png:
@@ -261,7 +296,7 @@ def run_cmd(
 def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None, log=None,
                      shell_mesh: int | None = None, check_random: int = 0, seed: int = 0,
                      resolve_mode: bool = True, max_shell_mesh: int | None = None,
-                     cf_at: str | None = None):
+                     cf_at: str | None = None, stop_when_decided: bool = False):
     """3D runs for the designs the axisymmetric screen of ``defn`` marked uncertain
     (``shell_mesh``: their equator nodes; None: the 3D default mesh), then for
     ``check_random`` designs drawn at random (``seed``) from all screened designs, to
@@ -273,7 +308,8 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     ``max_shell_mesh`` (:func:`shellgrip.sweep.screen.resolving_mesh`); a 3D run that
     cannot form the screen's mode is no check of the screen.  ``cf_at``: which ovalisation
     classifies the 3D runs (``Deflate3DOptions.cf_at``; None: its default; "end" keeps the
-    case keys of the stores made before session 22).
+    case keys of the stores made before session 22); ``stop_when_decided``: the 3D runs
+    end once their class is decided (``Deflate3DOptions.stop_when_decided``).
 
     The 3D runs go uncertain designs first, finest mesh first (the longest runs start
     first, so the pool's workers finish together: the map's wall time), then the random
@@ -327,7 +363,7 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     from shellgrip.analysis.regimes import DEFAULT_CF_AT
 
     cf_at = cf_at or DEFAULT_CF_AT
-    opts = {} if cf_at == "end" else {"cf_at": cf_at}
+    opts = with_stop_option({} if cf_at == "end" else {"cf_at": cf_at}, stop_when_decided)
     cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=m, options=opts))
                   for c, m in zip(chosen, meshes, strict=True))
     info["meshes"] = {("default" if m is None else str(m)): meshes.count(m)
