@@ -98,6 +98,21 @@ def _done(key):
                         "partial": {"P_max_Pa": float("inf")}}}
 
 
+def test_store_counts_regimes_by_name(tmp_path):
+    # a 3D row's regime_name says where it was classified or why it ended; the counts
+    # have one entry per regime all the same
+    cases = list_sweep([(0.05, 0.04), (0.02, 0.06), (0.03, 0.03)]).cases
+    names = ("constructive", "constructive (cavity closed at dVbar -0.821: ...)",
+             "film deformation")
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        st.add_cases(cases)
+        for c, name, regime in zip(cases, names, (2, 2, 3), strict=True):
+            res = _done(c.key)
+            res["metrics"] = {**res["metrics"], "regime": regime, "regime_name": name}
+            st.record_result(c.key, res, attempts=1)
+        assert st.counts()["regime"] == {"axisym": {"constructive": 2, "film deformation": 1}}
+
+
 def test_store_rows_curves_export(tmp_path):
     cases = list_sweep([(0.05, 0.04), (0.02, 0.06), (0.05, 0.04)]).cases
     with SweepStore(tmp_path / "s.sqlite") as st:

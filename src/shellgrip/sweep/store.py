@@ -292,15 +292,21 @@ class SweepStore:
         return self.con.execute(q + " ORDER BY hbar, tbar, solver", args).fetchall()
 
     def counts(self) -> dict:
-        """{"status": {...}, "regime": {...} (done cases, per solver)}."""
+        """{"status": {...}, "regime": {...} (done cases, per solver, by regime name:
+        "destructive", "constructive", "film deformation"; a row's own ``regime_name``
+        says more -- where a run was classified, why it ended -- and is counted under
+        the regime's name, so that the table has one line per regime)}."""
+        from shellgrip.analysis.regimes import REGIME_NAMES
+
         st = {s: 0 for s in STATUSES}
         for s, n in self.con.execute("SELECT status, COUNT(*) FROM cases GROUP BY status"):
             st[s] = n
         reg: dict = {}
-        for solver, name, n in self.con.execute(
-                "SELECT solver, regime_name, COUNT(*) FROM cases WHERE status='done' "
-                "GROUP BY solver, regime_name"):
-            reg.setdefault(solver, {})[name] = n
+        for solver, regime, name, n in self.con.execute(
+                "SELECT solver, regime, regime_name, COUNT(*) FROM cases WHERE status='done' "
+                "GROUP BY solver, regime, regime_name"):
+            key = REGIME_NAMES.get(regime, name)
+            reg.setdefault(solver, {})[key] = reg.get(solver, {}).get(key, 0) + n
         return {"status": st, "regime": reg}
 
     def timings(self) -> dict:
