@@ -57,7 +57,8 @@ def newton_step_cost(sizes):
     for n in sizes:
         model = dome_model(Dome.from_normalized(0.02, math.pi / 2), DomeMeshSpec(n))
         d = np.zeros(model.ndof)
-        model.hessian(d)  # compile / warm the kernels for this chunk size
+        model.gradient(d)  # compile / warm the kernels for this chunk size (both: a cold
+        model.hessian(d)  # gradient added 5.8 s of compilation to the first row's grad_s)
         t0 = time.perf_counter()
         g = model.gradient(d)
         t1 = time.perf_counter()

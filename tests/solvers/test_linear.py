@@ -65,3 +65,26 @@ def test_eigenpairs_with_a_given_factor_match_their_own():
     assert len(calls) >= 4  # it did the shift-invert solves
     np.testing.assert_allclose(own.values, [1, 2, 3, 4], rtol=1e-10)
     np.testing.assert_allclose(given.values, own.values, rtol=1e-12)
+
+
+def test_an_ill_conditioned_matrix_keeps_diagonal_pivots():
+    """A grounded chain of springs whose stiffnesses span 14 decades: the diagonal-pivot
+    solve is backward stable (backward error ~1e-17) although its relative residual is
+    0.35 by conditioning alone, which the check must not mistake for a bad pivot (the
+    relative-residual check of sessions 1-22 refactorised such matrices with threshold
+    pivoting for nothing: 6 GB and minutes on a 60k-DOF dome tangent)."""
+    from shellgrip.solvers.linear import backward_error
+
+    n = 400
+    B = sp.diags([np.ones(n), -np.ones(n - 1)], [0, -1]).tocsc()
+    K = (B.T @ sp.diags(10.0 ** np.linspace(0, 14, n)) @ B).tocsc()
+    b = np.random.default_rng(0).standard_normal(n)
+    f = factorize(K)
+    x = f(b)
+    assert not f.pivoting
+    assert np.linalg.norm(K @ x - b) / np.linalg.norm(b) > 1e-3  # the residual is no guide
+    assert backward_error(K, x, b) < 1e-14
+    # the small pivot of the 3 x 3 matrix above has a large backward error
+    K3 = sp.csr_matrix(np.array([[1e-17, 1.0, 0.0], [1.0, 1.0, 1.0], [0.0, 1.0, 3.0]]))
+    assert backward_error(K3, np.array([0.0, 1.0, 2 / 3]), np.array([1.0, 2.0, 3.0])) > 0.01
+    assert backward_error(K3, np.zeros((3, 2)), np.zeros((3, 2))) == 0.0

@@ -377,8 +377,8 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
     The arc length measures vertex displacements only (m); the edge-angle DOFs (rad) get
     weight 0, so the two units are not mixed.  Each corrector iteration assembles the
     tangent once and factorises it with SuperLU (diagonal pivots; threshold pivoting when
-    the solve is not accurate (relative residual > 1e-5), as can happen on the unstable branch
-    past a limit point).
+    the solve is not accurate (backward error > 1e-8, :func:`_accurate_factor`), as can
+    happen on the unstable branch past a limit point).
 
     Args:
         model: the :class:`~shellgrip.shell.model.ShellModel`.
@@ -413,20 +413,14 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
                                                                          lm, s))))
 
 
-#: relative residual of a corrector solve above which :func:`_accurate_factor` switches to
-#: threshold pivoting
-ARC_LENGTH_SOLVE_RTOL = 1e-5
-
-
 def _accurate_factor(K):
     """SuperLU solve with diagonal pivots, checked: when a solve is not finite or its
-    relative residual exceeds :data:`ARC_LENGTH_SOLVE_RTOL` (a tiny pivot on an indefinite
-    tangent), refactorise with threshold pivoting and use that from then on.
-    Conditioning alone gives relative residuals up to ~5e-8 on the thin slit plate of #11,
-    with threshold pivoting no better, so the general check of
-    :func:`shellgrip.solvers.linear.factorize` (1e-8) refactorised 166 of 196 tangents of
-    the 6x30 #11 mesh for nothing (and a threshold-pivoted LU fills far more on fine
-    meshes)."""
+    backward error exceeds :attr:`shellgrip.solvers.linear._CheckedLU.RTOL` (a tiny pivot
+    on an indefinite tangent), refactorise with threshold pivoting and use that from then
+    on.  (Until session 23 the check was the relative residual, which conditioning alone
+    takes to ~5e-8 on the thin slit plate of #11, with threshold pivoting no better: the
+    general 1e-8 refactorised 166 of 196 tangents of the 6x30 #11 mesh for nothing, so
+    this path used 1e-5; the backward error has no such floor.)"""
     from shellgrip.solvers.linear import factorize
 
-    return factorize(K, rtol=ARC_LENGTH_SOLVE_RTOL)
+    return factorize(K)

@@ -4,7 +4,8 @@
 The shell tangent is symmetric (dead loads) or nearly so (follower pressure on an open
 surface), so SuperLU runs with ``permc_spec='MMD_AT_PLUS_A'`` and ``SymmetricMode``, which
 keeps the fill of a symmetric factorisation; diagonal pivots are taken (threshold 0),
-with full threshold pivoting if the factorisation fails or a solve's residual is poor.
+with full threshold pivoting if the factorisation fails or a solve's backward error is
+poor.
 """
 
 from __future__ import annotations
@@ -44,11 +45,9 @@ def factorize(K, backend: str = "superlu", rtol: float | None = None):
         backend: ``"superlu"`` (SciPy, always available) or ``"cholmod"`` (symmetric
             positive definite only; needs scikit-sparse) or ``"auto"`` (CHOLMOD if
             importable, else SuperLU).
-        rtol: SuperLU only: the relative residual above which a solve with diagonal
-            pivots counts as inaccurate and the matrix is factorised again with
-            threshold pivoting (default :attr:`_CheckedLU.RTOL`).  A caller whose
-            matrices are ill-conditioned enough to give larger residuals with any
-            pivoting, and who only needs Newton corrections, passes a looser one.
+        rtol: SuperLU only: the normwise backward error (:func:`backward_error`) above
+            which a solve with diagonal pivots counts as inaccurate and the matrix is
+            factorised again with threshold pivoting (default :attr:`_CheckedLU.RTOL`).
     """
     K = sp.csc_matrix(K)
     if K.shape[0] != K.shape[1]:
@@ -73,9 +72,29 @@ def factorize(K, backend: str = "superlu", rtol: float | None = None):
     # diagonal pivots first: with a threshold of 0.01 the fill grew 8x and the time 30x
     # on a 4k-DOF dome tangent (the edge-angle rows scale differently from the
     # displacement rows).  Diagonal pivoting can be silently inaccurate on an indefinite
-    # matrix (a small diagonal taken as pivot), so every solve checks its residual and a
-    # poor one switches this factorisation to full threshold pivoting.
+    # matrix (a small diagonal taken as pivot), so every solve checks its backward error
+    # and a poor one switches this factorisation to full threshold pivoting.
     return _CheckedLU(K, rtol)
+
+
+def backward_error(K, x, rhs, norm_K: float | None = None) -> float:
+    """Normwise backward error of ``x`` as a solution of K x = rhs (Rigal & Gaches 1967;
+    Higham, *Accuracy and Stability of Numerical Algorithms*, 2nd ed., thm. 7.1):
+    ||K x - rhs|| / (||K|| ||x|| + ||rhs||) in the infinity norm, the largest over the
+    columns of a 2D ``rhs``: the smallest relative change of K and rhs for which x is the
+    exact solution.  Unlike the relative residual ||K x - rhs|| / ||rhs|| it does not grow
+    with the matrix's condition number: a backward-stable solve of an ill-conditioned
+    matrix has a backward error of a few units of rounding and a large relative residual
+    (a free dome on 60k DOFs: 1.3e-8; a chain of springs over 14 decades: 0.35), a solve
+    spoilt by a tiny pivot a large one (tests/solvers/test_linear.py)."""
+    x, rhs = np.asarray(x, float), np.asarray(rhs, float)
+    if norm_K is None:
+        norm_K = float(abs(K).sum(axis=1).max())
+    r = np.abs(K @ x - rhs).max(axis=0)
+    den = norm_K * np.abs(x).max(axis=0) + np.abs(rhs).max(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eta = np.where(den > 0, r / np.where(den > 0, den, 1.0), np.where(r > 0, np.inf, 0.0))
+    return float(np.max(eta))
 
 
 def _splu(K, thresh):
@@ -85,14 +104,21 @@ def _splu(K, thresh):
 
 class _CheckedLU:
     """``solve(rhs)`` by SuperLU with diagonal pivots, re-factorised with threshold
-    pivoting (threshold 1) once a solve's relative residual exceeds ``rtol`` (default
-    :attr:`RTOL`)."""
+    pivoting (threshold 1) once a solve's backward error (:func:`backward_error`)
+    exceeds ``rtol`` (default :attr:`RTOL`).
+
+    Until session 23 the check was the relative residual: on large, ill-conditioned
+    shell tangents it fails by conditioning alone (the free dome at 192 base nodes,
+    60 656 DOFs: 1.3e-8 > 1e-8, with a backward error near rounding), and the threshold
+    pivoting it then asked for filled the factors to more than 6 GB and ran for minutes
+    instead of 3.5 s, without a smaller residual to show for it."""
 
     RTOL = 1e-8
 
     def __init__(self, K, rtol: float | None = None):
         self.K = K
         self.rtol = self.RTOL if rtol is None else float(rtol)
+        self.norm_K = float(abs(K).sum(axis=1).max())
         self.pivoting = False
         try:
             self.lu = _splu(K, 0.0)
@@ -111,9 +137,8 @@ class _CheckedLU:
         x = self.lu.solve(rhs)
         if self.pivoting:
             return x
-        res = self.K @ x - rhs
-        scale = np.linalg.norm(rhs) + 1e-300
-        if not (np.all(np.isfinite(x)) and np.linalg.norm(res) <= self.rtol * scale):
+        if not (np.all(np.isfinite(x))
+                and backward_error(self.K, x, rhs, self.norm_K) <= self.rtol):
             self._pivot()
             x = self.lu.solve(rhs)
         return x
