@@ -104,16 +104,3 @@ def test_shell_arc_length_matches_load_control_on_cantilever():
     assert np.abs(u_lc[:, 2]).max() > 4.0  # truly large deflection (w/L > 0.4)
     assert len(lines) >= len(path.lams) - 1 and "lam =" in lines[-1]
     assert np.all(np.diff(path.lams) > 0) and path.limit_points == ()
-
-
-def test_checked_factorisation_recovers_from_a_tiny_diagonal_pivot():
-    """SuperLU with diagonal pivots on an indefinite matrix whose first pivot is 1e-17
-    returns a solution with residual 1/3; the checked solve used by the arc length must
-    detect it and refactorise (exact solution (1/3, 1, 2/3) by hand)."""
-    import scipy.sparse as sp
-
-    from shellgrip.shell.static import _accurate_factor
-
-    K = sp.csr_matrix(np.array([[1e-17, 1.0, 0.0], [1.0, 1.0, 1.0], [0.0, 1.0, 3.0]]))
-    b = np.array([1.0, 2.0, 3.0])
-    np.testing.assert_allclose(_accurate_factor(K)(b), [1 / 3, 1.0, 2 / 3], rtol=1e-12)

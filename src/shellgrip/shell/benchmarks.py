@@ -1016,8 +1016,8 @@ def gent_balloon_pressure_path(level: int = 2, t_over_R: float = 0.01,
 
     from shellgrip.materials import ECOFLEX_00_30
     from shellgrip.shell.cavity import enclosed_volume, volume_gradient, volume_hessian
-    from shellgrip.shell.static import ArcLengthOptions, _accurate_factor, arc_length_crisfield
-    from shellgrip.solvers.linear import single_threaded_blas
+    from shellgrip.shell.static import ArcLengthOptions, arc_length_crisfield
+    from shellgrip.solvers.linear import factorize, single_threaded_blas
 
     material = ECOFLEX_00_30 if material is None else material
     if not stretch_end > 1.0:
@@ -1040,7 +1040,7 @@ def gent_balloon_pressure_path(level: int = 2, t_over_R: float = 0.01,
 
     def factor(x, lam):
         HV = sp.block_diag([volume_hessian(points(x), tri), zeros_e]).tocsr()[free][:, free]
-        return _accurate_factor((model.hessian(model.expand(x)) - lam * ps * HV).tocsc())
+        return factorize((model.hessian(model.expand(x)) - lam * ps * HV).tocsc())
 
     w = np.zeros(model.ndof)
     w[: 3 * nP] = 1.0

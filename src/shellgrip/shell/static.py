@@ -377,8 +377,9 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
     The arc length measures vertex displacements only (m); the edge-angle DOFs (rad) get
     weight 0, so the two units are not mixed.  Each corrector iteration assembles the
     tangent once and factorises it with SuperLU (diagonal pivots; threshold pivoting when
-    the solve is not accurate (backward error > 1e-8, :func:`_accurate_factor`), as can
-    happen on the unstable branch past a limit point).
+    the solve is not accurate (backward error > 1e-8,
+    :func:`shellgrip.solvers.linear.factorize`), as can happen on the unstable branch past
+    a limit point).
 
     Args:
         model: the :class:`~shellgrip.shell.model.ShellModel`.
@@ -389,7 +390,7 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
 
     Returns an :class:`ArcLengthPath` whose ``states`` are full (ndof,) DOF vectors.
     """
-    from shellgrip.solvers.linear import single_threaded_blas
+    from shellgrip.solvers.linear import factorize, single_threaded_blas
 
     opt = options or ArcLengthOptions()
     free = model.free
@@ -403,7 +404,7 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
         return model.gradient(model.expand(x))[free]
 
     def factor(x):
-        return _accurate_factor(model.hessian(model.expand(x)))
+        return factorize(model.hessian(model.expand(x)))
 
     with single_threaded_blas():
         return arc_length_crisfield(residual, factor, f, x0, lam_end, weights=w,
@@ -413,14 +414,3 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
                                                                          lm, s))))
 
 
-def _accurate_factor(K):
-    """SuperLU solve with diagonal pivots, checked: when a solve is not finite or its
-    backward error exceeds :attr:`shellgrip.solvers.linear._CheckedLU.RTOL` (a tiny pivot
-    on an indefinite tangent), refactorise with threshold pivoting and use that from then
-    on.  (Until session 23 the check was the relative residual, which conditioning alone
-    takes to ~5e-8 on the thin slit plate of #11, with threshold pivoting no better: the
-    general 1e-8 refactorised 166 of 196 tangents of the 6x30 #11 mesh for nothing, so
-    this path used 1e-5; the backward error has no such floor.)"""
-    from shellgrip.solvers.linear import factorize
-
-    return factorize(K)

@@ -92,9 +92,8 @@ def backward_error(K, x, rhs, norm_K: float | None = None) -> float:
         norm_K = float(abs(K).sum(axis=1).max())
     r = np.abs(K @ x - rhs).max(axis=0)
     den = norm_K * np.abs(x).max(axis=0) + np.abs(rhs).max(axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        eta = np.where(den > 0, r / np.where(den > 0, den, 1.0), np.where(r > 0, np.inf, 0.0))
-    return float(np.max(eta))
+    # den = 0 only for x = rhs = 0, where r = 0 too: an exact solution
+    return float(np.max(r / np.maximum(den, np.finfo(float).tiny)))
 
 
 def _splu(K, thresh):

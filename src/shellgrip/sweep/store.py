@@ -305,8 +305,9 @@ class SweepStore:
         for solver, regime, name, n in self.con.execute(
                 "SELECT solver, regime, regime_name, COUNT(*) FROM cases WHERE status='done' "
                 "GROUP BY solver, regime, regime_name"):
+            per = reg.setdefault(solver, {})
             key = REGIME_NAMES.get(regime, name)
-            reg.setdefault(solver, {})[key] = reg.get(solver, {}).get(key, 0) + n
+            per[key] = per.get(key, 0) + n
         return {"status": st, "regime": reg}
 
     def timings(self) -> dict:
