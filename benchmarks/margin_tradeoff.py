@@ -26,7 +26,7 @@ import argparse
 import json
 from collections import defaultdict
 
-from refined_agreement import _class, _key, _rows
+from refined_agreement import _class, _key, finest_references
 from rescreen import reapply
 
 from shellgrip.sweep.store import SweepStore
@@ -43,20 +43,8 @@ def main() -> None:
     ap.add_argument("--min-mesh", type=int, default=32)
     a = ap.parse_args()
 
-    shell = defaultdict(list)
-    for p in dict.fromkeys([a.map_store, *a.ref_stores]):
-        for r in _rows(p)[0]:
-            if r["solver"] == "shell" and r["status"] in ("done", "failed"):
-                r["N"] = json.loads(r["settings"])["mesh"]
-                if r["N"] >= a.min_mesh:
-                    shell[_key(r["hbar"], r["tbar"])].append(r)
-    refs = {}
-    for k, rs in shell.items():
-        finest = max(r["N"] for r in rs)
-        c = next((c for r in rs if r["N"] == finest and (c := _class(r, "max")) is not None),
-                 None)
-        if c is not None:
-            refs[k] = (c, finest)
+    refs = finest_references(list(dict.fromkeys([a.map_store, *a.ref_stores])),
+                             a.min_mesh, "max")
 
     screen, compute, own = {}, defaultdict(float), {}
     with SweepStore(a.map_store, readonly=True) as st:

@@ -82,6 +82,32 @@ def _class(r: dict, cf_at: str = "end") -> int | None:
     return read(r["M_DC"], r["M_CF"], top)
 
 
+def finest_references(paths, min_mesh: int, cf_at: str, excluded=()) -> dict:
+    """{design key: (class, N, row)} of the finest 3D run on ``min_mesh`` or more equator
+    nodes per design over the stores ``paths`` (the first classified row among those on
+    the finest mesh; a design whose finest runs all stopped has none), read at ``cf_at``
+    (:func:`_class`); designs in ``excluded`` are left out.  The references of
+    ``screen_fit.py`` and ``margin_tradeoff.py``."""
+    shell = defaultdict(list)
+    for p in paths:
+        for r in _rows(p)[0]:
+            k = _key(r["hbar"], r["tbar"])
+            if k in excluded or r["solver"] != "shell" or r["status"] not in ("done",
+                                                                               "failed"):
+                continue
+            r["N"] = json.loads(r["settings"])["mesh"]
+            if r["N"] >= min_mesh:
+                shell[k].append(r)
+    refs = {}
+    for k, rs in shell.items():
+        finest = max(r["N"] for r in rs)
+        ref = next(((c, finest, r) for r in rs if r["N"] == finest
+                    and (c := _class(r, cf_at)) is not None), None)
+        if ref is not None:
+            refs[k] = ref
+    return refs
+
+
 def _top(r: dict) -> float | None:
     """M_CF_max of a 3D row (from its details; None if it has none)."""
     return json.loads(r["details"] or "{}").get("M_CF_max")

@@ -23,9 +23,8 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections import defaultdict
 
-from refined_agreement import _class, _key, _rows, _top
+from refined_agreement import _key, _rows, _top, finest_references
 from rescreen import reapply
 
 from shellgrip.analysis.regimes import Regime
@@ -52,28 +51,19 @@ def main() -> None:
     excluded = set()
     for p in a.exclude_draw:
         excluded |= set(_rows(p)[1] or [])
-    screen, shell = {}, defaultdict(list)
+    screen = {}
     for p in a.stores:
         for r in _rows(p)[0]:
             k = _key(r["hbar"], r["tbar"])
-            if k in excluded:
-                continue
-            if r["solver"] == "axisym" and r["status"] == "done":
+            if k not in excluded and r["solver"] == "axisym" and r["status"] == "done":
                 screen.setdefault(k, (p, r))
-            elif r["solver"] == "shell" and r["status"] in ("done", "failed"):
-                r["N"] = json.loads(r["settings"])["mesh"]
-                if r["N"] >= a.min_mesh:
-                    shell[k].append(r)
+    refs = finest_references(a.stores, a.min_mesh, a.cf_at, excluded)
 
     table, open_stores = [], {}
-    for k in sorted(shell):
+    for k in sorted(refs):
         if k not in screen:
             continue
-        finest = max(r["N"] for r in shell[k])
-        ref, c3 = next(((r, c) for r in shell[k] if r["N"] == finest
-                        and (c := _class(r, a.cf_at)) is not None), (None, None))
-        if ref is None:
-            continue
+        c3, finest, ref = refs[k]
         path, row = screen[k]
         if path not in open_stores:
             open_stores[path] = SweepStore(path, readonly=True)
