@@ -844,18 +844,20 @@ def _metrics(dv, P, eq, eq_ref, options, stopped: bool = False, snap_check: bool
 ENERGY_STOP = "energy grows by"
 
 
-class _PathStopped(RuntimeError):
+class _PathEnded(Exception):
+    """The path ended before the end of the stroke, at the free DOFs ``u``."""
+
     def __init__(self, message, u):
         super().__init__(message)
         self.u = u
 
 
-class _ClassDecided(Exception):
+class _PathStopped(_PathEnded, RuntimeError):
+    """The path could not go on (the message says why)."""
+
+
+class _ClassDecided(_PathEnded):
     """Raised by a run with ``stop_when_decided`` once its class cannot change."""
-
-    def __init__(self, message, u):
-        super().__init__(message)
-        self.u = u
 
 
 def decided_drop(dv, P, options) -> str | None:

@@ -88,11 +88,9 @@ def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh
         opts = dict(settings.get("options", {}))
         from shellgrip.analysis.regimes import DEFAULT_CF_AT
 
-        cf_at = cf_at or opts.get("cf_at") or cf_at_fallback or DEFAULT_CF_AT
-        opts.pop("cf_at", None)
-        settings["options"] = opts if cf_at == "end" else {**opts, "cf_at": cf_at}
-        settings["options"] = with_stop_option(
-            settings["options"], stop_when_decided if stop_when_decided is not None
+        settings["options"] = shell_options(
+            opts, cf_at or opts.get("cf_at") or cf_at_fallback or DEFAULT_CF_AT,
+            stop_when_decided if stop_when_decided is not None
             else bool(opts.get("stop_when_decided", False)))
     elif cf_at is not None:
         raise ValueError("--cf-at is only for 3D cases: with --solver shell or --screen (the "
@@ -122,11 +120,17 @@ def build_definition(*, config, grid, hbar, tbar, spacing, designs, solver, mesh
     return grid_sweep(hr, tr, shape, spacing or g.get("spacing", "lin"), s)
 
 
-def with_stop_option(options: dict, stop_when_decided: bool) -> dict:
-    """3D case options with ``stop_when_decided`` set: present (True) only when on, so
-    the cases without it keep the keys they had before the option existed."""
-    out = {k: v for k, v in options.items() if k != "stop_when_decided"}
-    return {**out, "stop_when_decided": True} if stop_when_decided else out
+def shell_options(options: dict, cf_at: str, stop_when_decided: bool) -> dict:
+    """3D case options ``options`` with the ovalisation reading and the early end set:
+    ``cf_at`` present only when it is not "end" and ``stop_when_decided`` only when on,
+    so the cases made before either option existed keep their keys (a 3D case whose
+    options name neither reads at the end and runs the full stroke)."""
+    out = {k: v for k, v in options.items() if k not in ("cf_at", "stop_when_decided")}
+    if cf_at != "end":
+        out["cf_at"] = cf_at
+    if stop_when_decided:
+        out["stop_when_decided"] = True
+    return out
 
 
 def stored_shell_option(store: Path, name: str, absent):
@@ -363,7 +367,7 @@ def run_screen_stage(defn, store, *, workers=None, scheduler=None, progress=None
     from shellgrip.analysis.regimes import DEFAULT_CF_AT
 
     cf_at = cf_at or DEFAULT_CF_AT
-    opts = with_stop_option({} if cf_at == "end" else {"cf_at": cf_at}, stop_when_decided)
+    opts = shell_options({}, cf_at, stop_when_decided)
     cases = tuple(Case(c.design, c.settings.replace(solver="shell", mesh=m, options=opts))
                   for c, m in zip(chosen, meshes, strict=True))
     info["meshes"] = {("default" if m is None else str(m)): meshes.count(m)
