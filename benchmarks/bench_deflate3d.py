@@ -253,20 +253,144 @@ def axisym(levels, to=0.2):
 PRE_DV = (0.005, 0.01, 0.02, 0.05, 0.10, 0.15)
 
 
-def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV):
+def _equator_harmonic(m, v) -> tuple[int, float]:
+    """Dominant circumferential harmonic of a free-DOF vector ``v`` on the equator: the
+    power of the radial, tangential and axial vertex motions per wave number."""
+    w = (m._vertex_selector.T @ v).reshape(-1, 3)[m.equator]
+    p = m.perfect_points[m.equator]
+    a = np.arctan2(p[:, 1], p[:, 0])
+    comps = (w[:, 0] * np.cos(a) + w[:, 1] * np.sin(a),
+             -w[:, 0] * np.sin(a) + w[:, 1] * np.cos(a), w[:, 2])
+    k = np.arange(len(a) // 2 + 1)
+    power = sum(np.abs(np.exp(-1j * np.outer(k, a)) @ c / len(a)) ** 2 for c in comps)
+    n = int(np.argmax(power))
+    return n, float(power[n] / max(power.sum(), 1e-300))
+
+
+def _asymmetry(m, u) -> float:
+    """Largest n >= 1 harmonic of the equator's radial displacement over its mean (n = 0):
+    how far a state has left axisymmetry."""
+    w = (m._vertex_selector.T @ u).reshape(-1, 3)[m.equator]
+    p = m.perfect_points[m.equator]
+    a = np.arctan2(p[:, 1], p[:, 0])
+    ur = w[:, 0] * np.cos(a) + w[:, 1] * np.sin(a)
+    c = np.abs(np.exp(-1j * np.outer(np.arange(len(a) // 2 + 1), a)) @ ur) / len(a)
+    return float(c[1:].max() / max(c[0], 1e-300))
+
+
+def _inertia(Keff):
+    """(number of negative eigenvalues of the symmetric ``Keff``, its factorisation):
+    Sylvester's law of inertia on SuperLU's LU with diagonal pivots under a symmetric
+    ordering, P K P^T = L D L^T with D the diagonal of U (checked: the same row and column
+    permutation and a backward error near rounding; otherwise a RuntimeError)."""
+    from shellgrip.solvers.linear import _splu, backward_error
+
+    lu = _splu(Keff, 0.0)
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        raise RuntimeError("the LU pivoted off the diagonal: no inertia from it")
+    b = np.random.default_rng(0).standard_normal(Keff.shape[0])
+    err = backward_error(Keff, lu.solve(b), b)
+    if not err < 1e-10:
+        raise RuntimeError(f"diagonal-pivot LU inaccurate (backward error {err:.1e})")
+    return int(np.count_nonzero(lu.U.diagonal() < 0)), lu
+
+
+def _lowest_modes(m, Keff, lu, mass, k: int = 10):
+    """The ``k`` eigenvalues of K_eff v = mu M v nearest zero, M the lumped mass
+    (``mass``: positive on the edge-angle DOFs too, 1e-9 of the largest), each with its
+    equator harmonic: [(mu, n, fraction of the power in n)]."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    n = Keff.shape[0]
+    op = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+    vals, vecs = spla.eigsh(Keff, k=k, M=sp.diags(mass), sigma=0.0, which="LM", OPinv=op,
+                            tol=1e-9)
+    return [(float(vals[i]), *_equator_harmonic(m, vecs[:, i])) for i in np.argsort(vals)]
+
+
+def _zero_estimates(records, harmonics=(1, 2, 3, 4), asymmetric: float = 0.01):
+    """Per harmonic n, the volume (-dVbar) where its lowest eigenvalue reaches zero:
+    interpolated where it changes sign, else extrapolated linearly from the last two
+    volumes at which the state is still axisymmetric (asymmetry < ``asymmetric``): the
+    mesh's own asymmetry is an imperfection that takes the path off the fundamental
+    branch near the bifurcation (an estimate, named so)."""
+    out = {}
+    for n in harmonics:
+        pts = [(r["dV"], r["lowest_by_n"][str(n)]) for r in records
+               if str(n) in r["lowest_by_n"] and r["asymmetry"] < asymmetric]
+        for (v0, e0), (v1, e1) in zip(pts, pts[1:], strict=False):
+            if e0 > 0 >= e1:
+                out[n] = {"dVbar": -(v0 + (v1 - v0) * e0 / (e0 - e1)), "how": "interpolated"}
+                break
+        else:
+            if len(pts) >= 2 and pts[-1][1] < pts[-2][1]:
+                (v0, e0), (v1, e1) = pts[-2:]
+                out[n] = {"dVbar": -(v1 + (v1 - v0) * e1 / (e0 - e1)),
+                          "how": f"extrapolated from dVbar {-v0:g}, {-v1:g}"}
+    return out
+
+
+def _stability(m, u, lam):
+    f, K = m.internal(u)
+    _, _, HV = m.volume_derivatives(u)
+    Keff = (K + lam * HV).tocsc()
+    return Keff, *_inertia(Keff)
+
+
+def _volume_newton(m, history, tgt, max_iter: int = 25):
+    """Bordered Newton of the gripper ``m`` at volume dVbar = -``tgt`` (no contact, no
+    imperfection) from the secant predictor through the last two solutions of
+    ``history`` ([(-dVbar, u, P)]); (u, P, iterations), or None without convergence."""
+    import scipy.sparse as sp
+
+    from shellgrip.solvers.linear import factorize
+
+    n = m.n_free
+    u, lam = history[-1][1].copy(), history[-1][2]
+    if len(history) >= 2:
+        (t1, u1, l1), (t2, u2, l2) = history[-2:]
+        s = (tgt - t2) / (t2 - t1)
+        u, lam = u2 + s * (u2 - u1), l2 + s * (l2 - l1)
+    for it in range(1, max_iter + 1):
+        f, K = m.internal(u)
+        V, gV, HV = m.volume_derivatives(u)
+        g = (V - m.V0) / m.V0 + tgt
+        A = sp.bmat([[K + lam * HV, gV[:, None]], [gV[None, :] / m.V0, None]])
+        dx = factorize(A)(-np.append(f + lam * gV, g))
+        if not np.all(np.isfinite(dx)):
+            return None
+        u += dx[:n]
+        lam += dx[n]
+        if np.linalg.norm(dx[:n]) < 1e-10 * max(1e-3, np.linalg.norm(u)) and abs(g) < 1e-12:
+            return u, lam, it
+    return None
+
+
+def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV, stability=False,
+                out=None):
     """Pre-buckling pressure at fixed volumes, 3D (bordered Newton at each prescribed
     volume, no imperfection, no dynamics) against the axisymmetric solver; the table of
     docs/deflation.md.  ``rigid``: shell modulus x 1000, so the film is a clamped plate
-    whose linear stiffness is p/dV = 192 D / (pi a^6) (reported as dP/dVbar)."""
-    import dataclasses
+    whose linear stiffness is p/dV = 192 D / (pi a^6) (reported as dP/dVbar).
 
-    import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
+    Each volume's Newton starts from the secant through the last two solutions and
+    factorises the bordered tangent with :func:`shellgrip.solvers.linear.factorize`
+    (diagonal pivots, backward-error check; SuperLU's default partial pivoting, used up
+    to session 23, filled the N = 64 system several times more).  ``stability``: at each
+    volume also the number of negative eigenvalues of K + P d2V/du2 (its inertia), its
+    eigenvalues nearest zero in the lumped-mass metric with their equator harmonics, and
+    per harmonic the volume where the lowest one reaches zero (:func:`_zero_estimates`):
+    the 3D bifurcations from the fundamental path, against the axisymmetric solver's
+    harmonic checks.  ``out``: a JSON-lines file, one line per
+    solved volume (written as it goes)."""
+    import dataclasses
 
     from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
     from shellgrip.design import GripperDesign
     from shellgrip.materials import CompressibleNeoHookean
     from shellgrip.shell.gripper import GripperMesh, gripper_model
+    from shellgrip.solvers.linear import factorize, single_threaded_blas
 
     d = GripperDesign()
     if rigid:
@@ -274,12 +398,24 @@ def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV):
         d = dataclasses.replace(d, shell=CompressibleNeoHookean(
             G=1000 * s0.G, poisson=s0.nu, density=s0.density, name="rigid shell"))
     plate = 192 * (d.film.G * d.t ** 3 / 3) / (math.pi * d.R ** 6) * d.cavity_volume
-    ax = gripper_deflation(d, DeflationOptions(to=max(volumes) + 0.01,
-                                               check_bifurcation=False))
+    # the reference at the compared volumes: a path in steps of 0.0025 and a cubic spline
+    # through it.  Up to session 23 this was np.interp on the default adaptive path
+    # (steps up to 0.025 where the comparison is), whose chords lie above the convex
+    # P(V): +4.4 % at dVbar -0.05, +2.0 % at -0.10 (docs/deflation.md, session 24).
+    from scipy.interpolate import CubicSpline
+
+    ax = gripper_deflation(d, DeflationOptions(to=max(volumes) + 0.01, step=0.0025,
+                                               step_max=0.0025, check_bifurcation=stability,
+                                               harmonics=(1, 2, 3, 4) if stability else None))
     v_ax, p_ax = -np.asarray(ax["dVbar"]), np.asarray(ax["P_Pa"])
+    ref = CubicSpline(v_ax, p_ax)
     rows = [{"model": "axisym", "mesh": str(ax["mesh"]), "free_dofs": ax["mesh"]["state_dofs"],
-             **{f"P@{-v:g}": float(np.interp(v, v_ax, p_ax)) for v in volumes}}]
+             **{f"P@{-v:g}": float(ref(v)) for v in volumes}}]
+    if stability:
+        rows[0]["bifurcations"] = {b["n"]: -b["dVbar"] for b in ax["bifurcations"]}
+        print(f"axisymmetric bifurcations (-dVbar by n): {rows[0]['bifurcations']}")
     print(f"clamped-plate dP/dVbar (rigid-shell limit) = {plate:.3f} Pa")
+    sink = open(out, "a") if out else None
     for spec in meshes:
         nc, nm, nf, *g = spec.split(",")  # [grading[,coarsening[,growth]]]
         res = GripperMesh(int(nc), int(nm), int(nf), *(float(v) for v in g))
@@ -289,28 +425,68 @@ def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV):
         t0 = time.perf_counter()
         f, K = m.internal(u)
         _, gV, _ = m.volume_derivatives(u)
-        lin = m.V0 / (gV @ spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(gV))
+        lin = m.V0 / (gV @ factorize(K)(gV))
         row = {"model": f"3D {crease}", "mesh": spec, "free_dofs": n, "dP/dVbar_lin": lin}
+        print(f"  {spec}: {n} free DOFs, dP/dVbar (linear) {lin:.4g} Pa, "
+              f"{time.perf_counter() - t0:.0f} s", flush=True)
+        history, per_volume, iters = [(0.0, u.copy(), 0.0)], [], 0
+        mass = m.free_mass().copy()
+        mass[mass == 0] = 1e-9 * mass.max()
+
         for tgt in volumes:
-            for _ in range(40):
-                f, K = m.internal(u)
-                V, gV, HV = m.volume_derivatives(u)
-                g = (V - m.V0) / m.V0 + tgt
-                A = sp.bmat([[K + lam * HV, gV[:, None]], [gV[None, :] / m.V0, None]]).tocsc()
-                dx = spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(-np.append(f + lam * gV, g))
-                u += dx[:n]
-                lam += dx[n]
-                if np.linalg.norm(dx[:n]) < 1e-10 * max(1e-3, np.linalg.norm(u)) \
-                        and abs(g) < 1e-12:
+            with single_threaded_blas():
+                done, tries = None, 0
+                while done is None or history[-1][0] != tgt:
+                    # halve the step from the last solution until Newton converges
+                    step = tgt - history[-1][0]
+                    for _ in range(4):
+                        done = _volume_newton(m, history, history[-1][0] + step)
+                        if done is not None:
+                            break
+                        step /= 2
+                    if done is None:
+                        break
+                    history.append((history[-1][0] + step, done[0].copy(), done[1]))
+                    iters += done[2]
+                    tries += done[2]
+                if done is None:
+                    print(f"  {spec}: no convergence towards dVbar {-tgt:g} "
+                          f"(last solved {-history[-1][0]:g}); stopping this mesh")
+                    row["stopped_at"] = -tgt
                     break
-            else:
-                raise RuntimeError(f"no convergence at dVbar = {-tgt} on mesh {spec}")
-            row[f"P@{-tgt:g}"] = lam
-            print(f"  {spec}: dVbar {-tgt:g}, P {lam:.5g} Pa, "
-                  f"{time.perf_counter() - t0:.0f} s", flush=True)
+                u, lam, newton_iters = history[-1][1], history[-1][2], tries
+                row[f"P@{-tgt:g}"] = lam
+                rec = {"mesh": spec, "free_dofs": n, "dV": tgt, "P_Pa": lam,
+                       "P_axisym": float(ref(tgt)), "newton": newton_iters,
+                       "asymmetry": _asymmetry(m, u), "s": time.perf_counter() - t0}
+                if stability:
+                    Keff, rec["negative"], lu = _stability(m, u, lam)
+                    modes = _lowest_modes(m, Keff, lu, mass)
+                    rec["lowest_by_n"] = {}
+                    for mu, k, _ in modes:
+                        rec["lowest_by_n"].setdefault(str(k), mu)
+            per_volume.append(rec)
+            if sink:
+                sink.write(json.dumps(rec) + "\n")
+                sink.flush()
+            neg = ""
+            if stability:
+                low = ", ".join(f"n={k} {v:.4g}" for k, v in sorted(rec["lowest_by_n"].items())
+                                if int(k) <= 4)
+                neg = f", {rec['negative']} negative eigenvalues; lowest mu: {low}"
+            print(f"  {spec}: dVbar {-tgt:g}, P {lam:.5g} Pa "
+                  f"({lam / rec['P_axisym'] - 1:+.2%} vs axisym), {newton_iters} Newton, "
+                  f"{rec['s']:.0f} s, asymmetry {rec['asymmetry']:.1e}{neg}", flush=True)
+        if stability:
+            row["bifurcations"] = _zero_estimates(per_volume)
+            print(f"  {spec}: zero of the lowest eigenvalue per harmonic: "
+                  f"{row['bifurcations']}", flush=True)
+        row["newton_iterations"] = iters
         row["seconds"] = time.perf_counter() - t0
         rows.append(row)
         print(row, flush=True)
+    if sink:
+        sink.close()
     keys = ["model", "mesh", "free_dofs"] + [f"P@{-v:g}" for v in volumes]
     _print(rows, keys)
     return rows
@@ -384,6 +560,11 @@ def main():
                         "per 3D mesh")
     p.add_argument("--crease", default="joint", choices=["joint", "tan"])
     p.add_argument("--rigid", action="store_true", help="prebuckling: shell G x 1000")
+    p.add_argument("--stability", action="store_true",
+                   help="prebuckling: eigenvalues of the tangent at each volume and the "
+                        "3D bifurcation volumes")
+    p.add_argument("--out", default=None, help="prebuckling: JSON-lines file, one line "
+                   "per solved volume")
     p.add_argument("--volumes", type=float, nargs="*", default=list(PRE_DV),
                    help="prebuckling: the -dVbar at which to compare (increasing)")
     p.add_argument("--only", type=int, nargs="*", default=None,
@@ -407,7 +588,8 @@ def main():
             "imperfection": lambda: imperfection(a.level),
             "map": lambda: design_map(a.level, a.method, a.only),
             "axisym": lambda: axisym(a.levels, a.to),
-            "prebuckling": lambda: prebuckling(a.meshes, a.crease, a.rigid, a.volumes),
+            "prebuckling": lambda: prebuckling(a.meshes, a.crease, a.rigid, a.volumes,
+                                               a.stability, a.out),
             "startup": lambda: startup(a.level)}[a.what]()
     OUT.mkdir(parents=True, exist_ok=True)
     tag = "" if a.only is None else "_" + "_".join(str(i) for i in a.only)
