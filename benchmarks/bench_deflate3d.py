@@ -278,23 +278,6 @@ def _asymmetry(m, u) -> float:
     return float(c[1:].max() / max(c[0], 1e-300))
 
 
-def _inertia(Keff):
-    """(number of negative eigenvalues of the symmetric ``Keff``, its factorisation):
-    Sylvester's law of inertia on SuperLU's LU with diagonal pivots under a symmetric
-    ordering, P K P^T = L D L^T with D the diagonal of U (checked: the same row and column
-    permutation and a backward error near rounding; otherwise a RuntimeError)."""
-    from shellgrip.solvers.linear import _splu, backward_error
-
-    lu = _splu(Keff, 0.0)
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        raise RuntimeError("the LU pivoted off the diagonal: no inertia from it")
-    b = np.random.default_rng(0).standard_normal(Keff.shape[0])
-    err = backward_error(Keff, lu.solve(b), b)
-    if not err < 1e-10:
-        raise RuntimeError(f"diagonal-pivot LU inaccurate (backward error {err:.1e})")
-    return int(np.count_nonzero(lu.U.diagonal() < 0)), lu
-
-
 def _lowest_modes(m, Keff, lu, mass, k: int = 10):
     """The ``k`` eigenvalues of K_eff v = mu M v nearest zero, M the lumped mass
     (``mass``: positive on the edge-angle DOFs too, 1e-9 of the largest), each with its
@@ -332,10 +315,12 @@ def _zero_estimates(records, harmonics=(1, 2, 3, 4), asymmetric: float = 0.01):
 
 
 def _stability(m, u, lam):
+    from shellgrip.solvers.linear import inertia
+
     f, K = m.internal(u)
     _, _, HV = m.volume_derivatives(u)
     Keff = (K + lam * HV).tocsc()
-    return Keff, *_inertia(Keff)
+    return Keff, *inertia(Keff)
 
 
 def _volume_newton(m, history, tgt, max_iter: int = 25):

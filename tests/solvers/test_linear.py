@@ -1,9 +1,10 @@
 """shellgrip.solvers.linear: the checked SuperLU factorisation."""
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 
-from shellgrip.solvers.linear import factorize, solve
+from shellgrip.solvers.linear import SingularMatrixError, factorize, inertia, solve
 
 
 def test_diagonal_pivoting_falls_back_on_a_poor_residual():
@@ -88,3 +89,24 @@ def test_an_ill_conditioned_matrix_keeps_diagonal_pivots():
     K3 = sp.csr_matrix(np.array([[1e-17, 1.0, 0.0], [1.0, 1.0, 1.0], [0.0, 1.0, 3.0]]))
     assert backward_error(K3, np.array([0.0, 1.0, 2 / 3]), np.array([1.0, 2.0, 3.0])) > 0.01
     assert backward_error(K3, np.zeros((3, 2)), np.zeros((3, 2))) == 0.0
+
+
+def test_inertia_counts_the_negative_eigenvalues():
+    """Sylvester's inertia from the diagonal-pivot LU against dense eigenvalues
+    (numpy.linalg.eigvalsh, an independent method) of a sparse symmetric matrix shifted
+    through its spectrum."""
+    A = sp.random(200, 200, density=0.03, random_state=3)
+    A = (A + A.T + sp.diags(np.random.default_rng(3).uniform(0.5, 2.0, 200))).tocsc()
+    for shift in (-1.0, 0.0, 0.7, 1.3):
+        K = (A - shift * sp.eye(200)).tocsc()
+        expected = int(np.count_nonzero(np.linalg.eigvalsh(K.toarray()) < 0))
+        count, f = inertia(K)
+        assert count == expected
+        b = np.ones(200)
+        np.testing.assert_allclose(K @ f(b), b, atol=1e-8)
+
+
+def test_inertia_refuses_a_matrix_whose_diagonal_pivots_fail():
+    K = sp.csr_matrix(np.array([[1e-17, 1.0, 0.0], [1.0, 1.0, 1.0], [0.0, 1.0, 3.0]]))
+    with pytest.raises(SingularMatrixError, match="inertia"):
+        inertia(K)

@@ -301,9 +301,10 @@ class GripperMesh:
         near-square cells at the equator).
 
         With the rigid-joint crease, the pre-buckling pressure of the default design at
-        dVbar = -0.10 is 22 / 16 / 11 % below the axisymmetric solver's at n = 16 / 32 /
-        48 (first-order convergence from below; docs/deflation.md); n / 2 film rings
-        changed it by under 2 % at n = 32 for 45 % more DOFs."""
+        dVbar = -0.10 is 21 / 14.5 / 9.2 / 6.1 / 1.9 / 0.9 % below the axisymmetric
+        solver's at n = 16 / 32 / 48 / 64 / 128 / 192 (second order from 64 on;
+        docs/deflation.md, session 24); n / 2 film rings changed it by under 2 % at n = 32
+        for 45 % more DOFs."""
         if not isinstance(n, (int, np.integer)) or n < 8 or n % 4:
             raise ValueError(f"mesh level (nodes on the equator) must be a multiple of 4 and "
                              f">= 8, got {n!r}")

@@ -158,6 +158,29 @@ def trusted_solve(factor, n: int):
     return factor.lu.solve
 
 
+def inertia(K) -> tuple[int, _CheckedLU]:
+    """(number of negative eigenvalues of the symmetric sparse ``K``, its factorisation).
+
+    Sylvester's law of inertia on the diagonal-pivot LU of :func:`factorize`: with the
+    symmetric ordering and no pivoting off the diagonal, P K P^T = L D L^T with D the
+    diagonal of U, so D has as many negative entries as K has negative eigenvalues.
+    Counts the unstable directions of a tangent without an eigen-solver (a pair of
+    harmonics crossing zero together, which leaves the determinant's sign unchanged, is
+    counted too).  Raises :class:`SingularMatrixError` where the count cannot be read: the
+    factorisation needed threshold pivoting or a check solve's backward error exceeds
+    1e-10 (a pivot near zero: K is singular or nearly so)."""
+    K = sp.csc_matrix(K)
+    f = factorize(K)
+    b = np.random.default_rng(0).standard_normal(K.shape[0])
+    x = f(b)
+    if f.pivoting or not np.array_equal(f.lu.perm_r, f.lu.perm_c):
+        raise SingularMatrixError("the LU needed off-diagonal pivots: no inertia from it")
+    if not backward_error(K, x, b, f.norm_K) <= 1e-10:
+        raise SingularMatrixError("the diagonal-pivot LU is inaccurate (K nearly singular): "
+                                  "no reliable inertia")
+    return int(np.count_nonzero(f.lu.U.diagonal() < 0)), f
+
+
 def solve(K, r, backend: str = "superlu") -> np.ndarray:
     """Solve K x = r (r may be (n,) or (n, k))."""
     x = factorize(K, backend)(np.asarray(r, float))
