@@ -254,17 +254,11 @@ PRE_DV = (0.005, 0.01, 0.02, 0.05, 0.10, 0.15)
 
 
 def _equator_harmonic(m, v) -> tuple[int, float]:
-    """Dominant circumferential harmonic of a free-DOF vector ``v`` on the equator: the
-    power of the radial, tangential and axial vertex motions per wave number."""
-    w = (m._vertex_selector.T @ v).reshape(-1, 3)[m.equator]
-    p = m.perfect_points[m.equator]
-    a = np.arctan2(p[:, 1], p[:, 0])
-    comps = (w[:, 0] * np.cos(a) + w[:, 1] * np.sin(a),
-             -w[:, 0] * np.sin(a) + w[:, 1] * np.cos(a), w[:, 2])
-    k = np.arange(len(a) // 2 + 1)
-    power = sum(np.abs(np.exp(-1j * np.outer(k, a)) @ c / len(a)) ** 2 for c in comps)
-    n = int(np.argmax(power))
-    return n, float(power[n] / max(power.sum(), 1e-300))
+    """Dominant circumferential harmonic of a free-DOF vector ``v`` of the gripper ``m``
+    on its equator (:func:`shellgrip.shell.buckling.wave_number`)."""
+    from shellgrip.shell.buckling import wave_number
+
+    return wave_number(m.shell, m.full(v), m.equator)
 
 
 def _asymmetry(m, u) -> float:
@@ -317,7 +311,7 @@ def _zero_estimates(records, harmonics=(1, 2, 3, 4), asymmetric: float = 0.01):
 def _stability(m, u, lam):
     from shellgrip.solvers.linear import inertia
 
-    f, K = m.internal(u)
+    _, K = m.internal(u)
     _, _, HV = m.volume_derivatives(u)
     Keff = (K + lam * HV).tocsc()
     return Keff, *inertia(Keff)
@@ -329,7 +323,7 @@ def _volume_newton(m, history, tgt, max_iter: int = 25):
     ``history`` ([(-dVbar, u, P)]); (u, P, iterations), or None without convergence."""
     import scipy.sparse as sp
 
-    from shellgrip.solvers.linear import factorize
+    from shellgrip.solvers.linear import SingularMatrixError, factorize
 
     n = m.n_free
     u, lam = history[-1][1].copy(), history[-1][2]
@@ -342,7 +336,10 @@ def _volume_newton(m, history, tgt, max_iter: int = 25):
         V, gV, HV = m.volume_derivatives(u)
         g = (V - m.V0) / m.V0 + tgt
         A = sp.bmat([[K + lam * HV, gV[:, None]], [gV[None, :] / m.V0, None]])
-        dx = factorize(A)(-np.append(f + lam * gV, g))
+        try:
+            dx = factorize(A)(-np.append(f + lam * gV, g))
+        except SingularMatrixError:
+            return None
         if not np.all(np.isfinite(dx)):
             return None
         u += dx[:n]
@@ -421,17 +418,17 @@ def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV, stability=F
         for tgt in volumes:
             with single_threaded_blas():
                 done, tries = None, 0
-                while done is None or history[-1][0] != tgt:
+                while history[-1][0] != tgt:
                     # halve the step from the last solution until Newton converges
-                    step = tgt - history[-1][0]
-                    for _ in range(4):
-                        done = _volume_newton(m, history, history[-1][0] + step)
+                    for halvings in range(4):
+                        at = tgt if halvings == 0 else \
+                            history[-1][0] + (tgt - history[-1][0]) / 2 ** halvings
+                        done = _volume_newton(m, history, at)
                         if done is not None:
                             break
-                        step /= 2
                     if done is None:
                         break
-                    history.append((history[-1][0] + step, done[0].copy(), done[1]))
+                    history.append((at, done[0].copy(), done[1]))
                     iters += done[2]
                     tries += done[2]
                 if done is None:
