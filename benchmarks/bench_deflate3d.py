@@ -289,9 +289,10 @@ def _lowest_modes(m, Keff, lu, mass, k: int = 10):
 def _zero_estimates(records, harmonics=(1, 2, 3, 4), asymmetric: float = 0.01):
     """Per harmonic n, the volume (-dVbar) where its lowest eigenvalue reaches zero:
     interpolated where it changes sign, else extrapolated linearly from the last two
-    volumes at which the state is still axisymmetric (asymmetry < ``asymmetric``): the
-    mesh's own asymmetry is an imperfection that takes the path off the fundamental
-    branch near the bifurcation (an estimate, named so)."""
+    volumes at which the state is still axisymmetric (asymmetry < ``asymmetric``) when
+    that zero lies within 0.05 of the last of them: the mesh's own asymmetry is an
+    imperfection that takes the path off the fundamental branch near the bifurcation (an
+    estimate, named so)."""
     out = {}
     for n in harmonics:
         pts = [(r["dV"], r["lowest_by_n"][str(n)]) for r in records
@@ -303,8 +304,10 @@ def _zero_estimates(records, harmonics=(1, 2, 3, 4), asymmetric: float = 0.01):
         else:
             if len(pts) >= 2 and pts[-1][1] < pts[-2][1]:
                 (v0, e0), (v1, e1) = pts[-2:]
-                out[n] = {"dVbar": -(v1 + (v1 - v0) * e1 / (e0 - e1)),
-                          "how": f"extrapolated from dVbar {-v0:g}, {-v1:g}"}
+                zero = v1 + (v1 - v0) * e1 / (e0 - e1)
+                if zero - v1 <= 0.05:  # farther is no estimate (a flat eigenvalue)
+                    out[n] = {"dVbar": -zero,
+                              "how": f"extrapolated from dVbar {-v0:g}, {-v1:g}"}
     return out
 
 
