@@ -224,24 +224,37 @@ def design_map(level, method="dynamic", only=None):
     return rows
 
 
+def _axisym_reference(design, to, **options):
+    """The axisymmetric path of ``design`` to -dVbar = ``to`` in steps of 0.0025 and a
+    cubic spline P(-dVbar) through it: (result, spline).  ``np.interp`` on the default
+    adaptive path (steps up to 0.025) lies above the convex P(V) -- by 4.4 % at dVbar
+    -0.05 and 2.0 % at -0.10 on the default design -- and was the reference of the
+    pre-buckling tables up to session 23 (docs/deflation.md)."""
+    from scipy.interpolate import CubicSpline
+
+    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
+
+    ax = gripper_deflation(design, DeflationOptions(to=to, step=0.0025, step_max=0.0025,
+                                                    **options))
+    return ax, CubicSpline(-np.asarray(ax["dVbar"]), np.asarray(ax["P_Pa"]))
+
+
 def axisym(levels, to=0.2):
     """Pre-buckling P-V of the 3D model (no imperfection, arc-length statics) against the
     axisymmetric solver (shellgrip.axisym.deflation), same design, same dVbar = dV/V0 (each
     model's own V0)."""
-    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
     from shellgrip.design import GripperDesign
 
     t0 = time.perf_counter()
-    ax = gripper_deflation(GripperDesign(), DeflationOptions(to=to + 0.01))
+    ax, ref = _axisym_reference(GripperDesign(), to + 0.01)
     t_ax = time.perf_counter() - t0
-    v_ax, p_ax = -np.asarray(ax["dVbar"]), np.asarray(ax["P_Pa"])
     print(f"axisym: {ax['mesh']}, {t_ax:.1f} s, first bifurcation {ax['first_bifurcation']}")
     rows = []
     for n in levels:
         res = _run(level=n, amp=0.0, to=to, method="static", tag=f"axisym_cmp_N{n}")
         for dv in np.arange(0.025, to + 1e-9, 0.025):
             p3 = float(np.interp(dv, -res.dVbar, res.P))
-            pa = float(np.interp(dv, v_ax, p_ax))
+            pa = float(ref(dv))
             rows.append({"n_circ": n, "free_dofs": res.mesh["n_free_dofs"], "dVbar": -dv,
                          "P_3d": p3, "P_axisym": pa, "rel_diff": p3 / pa - 1})
         print(f"N = {n}: 3D departure from axisymmetry (M_CF > 0.01) at dVbar = "
@@ -371,7 +384,6 @@ def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV, stability=F
     solved volume (written as it goes)."""
     import dataclasses
 
-    from shellgrip.axisym.deflation import DeflationOptions, gripper_deflation
     from shellgrip.design import GripperDesign
     from shellgrip.materials import CompressibleNeoHookean
     from shellgrip.shell.gripper import GripperMesh, gripper_model
@@ -383,17 +395,8 @@ def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV, stability=F
         d = dataclasses.replace(d, shell=CompressibleNeoHookean(
             G=1000 * s0.G, poisson=s0.nu, density=s0.density, name="rigid shell"))
     plate = 192 * (d.film.G * d.t ** 3 / 3) / (math.pi * d.R ** 6) * d.cavity_volume
-    # the reference at the compared volumes: a path in steps of 0.0025 and a cubic spline
-    # through it.  Up to session 23 this was np.interp on the default adaptive path
-    # (steps up to 0.025 where the comparison is), whose chords lie above the convex
-    # P(V): +4.4 % at dVbar -0.05, +2.0 % at -0.10 (docs/deflation.md, session 24).
-    from scipy.interpolate import CubicSpline
-
-    ax = gripper_deflation(d, DeflationOptions(to=max(volumes) + 0.01, step=0.0025,
-                                               step_max=0.0025, check_bifurcation=stability,
-                                               harmonics=(1, 2, 3, 4) if stability else None))
-    v_ax, p_ax = -np.asarray(ax["dVbar"]), np.asarray(ax["P_Pa"])
-    ref = CubicSpline(v_ax, p_ax)
+    ax, ref = _axisym_reference(d, max(volumes) + 0.01, check_bifurcation=stability,
+                                harmonics=(1, 2, 3, 4) if stability else None)
     rows = [{"model": "axisym", "mesh": str(ax["mesh"]), "free_dofs": ax["mesh"]["state_dofs"],
              **{f"P@{-v:g}": float(ref(v)) for v in volumes}}]
     if stability:
