@@ -94,7 +94,8 @@ def _plain(o):
 def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
             harmonics=None, check_bifurcation: bool = True,
             stop_at_bifurcation: bool = False, mesh=None, step: float = 0.01,
-            resume: bool = False, log=None, method: str = "volume") -> DeflationResult:
+            resume: bool = False, log=None, method: str = "volume",
+            joint_moment: bool = True) -> DeflationResult:
     """Deflate the gripper by volume control to dVbar = -to and report its P-V curve.
 
     Args:
@@ -113,6 +114,9 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
         log: callable(str) for progress lines.
         method: axisym: ``"volume"`` (volume control) or ``"arclength"`` (arc length in
             (q, P), traces limit points and snap-backs; :mod:`shellgrip.axisym.deflation`).
+        joint_moment: axisym: the joint's second-order term in the harmonic checks
+            (:class:`shellgrip.axisym.deflation.DeflationOptions`; False only to reproduce
+            the sweep screen's fitted onsets).
     """
     t0 = time.perf_counter()
     if solver not in SOLVERS:
@@ -136,7 +140,8 @@ def deflate(design, *, solver: str = "axisym", to: float = 0.84, out=None,
                            shell_elements=ns, film_elements=nf, step=float(step),
                            step_min=float(step) * 1e-3, step_max=2.5 * float(step),
                            check_bifurcation=check_bifurcation,
-                           stop_at_bifurcation=stop_at_bifurcation, method=method)
+                           stop_at_bifurcation=stop_at_bifurcation, method=method,
+                           joint_moment=joint_moment)
     r = gripper_deflation(design, opt, out=out, log=log, resume=resume)
     res = DeflationResult(
         solver="axisym", hbar=design.hbar, tbar=design.tbar, E_Pa=r["E_Pa"], V0_m3=r["V0_m3"],

@@ -232,6 +232,13 @@ def harmonic_buckling(model: AxisymModel, *, load: str = "follower", harmonics=r
     harmonics = [int(n) for n in harmonics]
     if any(n < 0 for n in harmonics):
         raise ValueError(f"wave numbers must be >= 0, got {harmonics}")
+    if model.mesh.joints:
+        # the linear buckling stiffness has no joint term (the joint moment of the
+        # pre-buckling state on the dihedral angle's second variation); the deflation's
+        # checks have it (AxisymModel.joint_harmonic_blocks)
+        raise ValueError("harmonic_buckling does not handle jointed meshes (no joint term in "
+                         "its buckling stiffness); use the harmonic checks of "
+                         "shellgrip.axisym.deflation.gripper_deflation")
     with single_threaded_blas():
         return _harmonic_buckling(model, load, harmonics, k)
 

@@ -117,6 +117,14 @@ class DeflationOptions:
             converged point by arc length (the result's ``method`` says
             ``"volume+arclength"``).
         max_steps: most arc-length steps.
+        joint_moment: the harmonic checks include the rigid joint's second-order term, the
+            joint moment times the second variation of the dihedral angle
+            (:meth:`shellgrip.axisym.model.AxisymModel.joint_harmonic_blocks`).  False
+            gives the checks of sessions up to 24, whose onsets depend on the length of the
+            film's first element at the joint (an artefact: the default mesh put n = 1 at
+            dVbar -0.261 and n = 2 at -0.369 on the default design, where with the term and
+            the 3D solver n = 3 comes first at -0.415 / -0.412; docs/axisym.md); the sweep's
+            screen keeps False because its rules were fitted to those onsets.
     """
 
     to: float = 0.84
@@ -135,6 +143,7 @@ class DeflationOptions:
     method: str = "volume"
     arclength_fallback: bool = True
     max_steps: int = 2000
+    joint_moment: bool = True
 
     def __post_init__(self):
         if not 0 < self.to < 1:
@@ -149,6 +158,20 @@ class DeflationOptions:
         if not 0 < self.step_min <= self.step <= self.step_max:
             raise ValueError("need 0 < step_min <= step <= step_max, got "
                              f"{self.step_min}, {self.step}, {self.step_max}")
+
+
+def _add_to_band(ab, u: int, idx, C):
+    """Upper banded storage ``ab`` (u + 1, n) plus the symmetric block C at rows and
+    columns ``idx`` (a copy); the block must lie inside the band."""
+    idx = np.asarray(idx)
+    if idx.size and idx.max() - idx.min() > u:
+        raise ValueError(f"block spans {idx.max() - idx.min()} > half-bandwidth {u}")
+    ab = ab.copy()
+    for a, i in enumerate(idx):
+        for b, j in enumerate(idx):
+            if i <= j:
+                ab[u + i - j, j] += C[a, b]
+    return ab
 
 
 class GripperPath:
@@ -228,17 +251,27 @@ class GripperPath:
         bad = []
         harmonics = [int(n) for n in harmonics]
         with_contact = self.opt.contact and self.opt.contact_in_checks
+        # the rigid joint's second-order part (the joint moment on the dihedral angle)
+        joint = (self.model.joint_harmonic_blocks(q, P, [n for n in harmonics if n >= 1])
+                 if self.opt.joint_moment else {})
         if not with_contact and all(n >= 1 for n in harmonics):
             # the n >= 1 matrices combined inside their band (no dense matrix per n)
             bands = self.model.harmonic_bands_many(q, harmonics, [b[0] for b in per_branch])
             for n in harmonics:
+                ab, u = bands[n]
+                if n in joint:
+                    ab = _add_to_band(ab, u, *joint[n])
                 try:
-                    sla.cholesky_banded(bands[n][0], lower=False, check_finite=False)
+                    sla.cholesky_banded(ab, lower=False, check_finite=False)
                 except sla.LinAlgError:
                     bad.append(n)
             return bad
         mats = self.model.harmonic_matrices_many(q, harmonics, per_branch)
         for n, (A,) in zip(harmonics, mats, strict=True):
+            if n in joint:
+                idx, C = joint[n]
+                A = A.copy()
+                A[np.ix_(idx, idx)] += C
             if with_contact:
                 A = A + self.contact.harmonic_stiffness(q, n)
             if n not in self._band:  # the half-bandwidth depends on the layout only

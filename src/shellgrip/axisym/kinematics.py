@@ -197,3 +197,22 @@ def follower_load_form(jet, d_test, d_trial):
     dt = perturbation_jet(d_test)
     dr = perturbation_jet(d_trial)
     return jnp.dot(dt[0], jnp.cross(dr[1], jet[2]) + jnp.cross(jet[1], dr[2]))
+
+
+def joint_dihedral_angle(v):
+    """Dihedral angle (rad) between two shell branches along their joint circle.
+
+    ``v`` (9,) = (x_S of the first branch, x_S of the second, x_phi), the meridian
+    tangents of both branches and the circle's tangent at one point of the joint.  Each
+    branch's normal is x_S x x_phi (normalised); the angle is measured about x_phi.  A
+    rigid joint keeps it at its reference value; its second variation, times the joint
+    moment, is the joint's part of the harmonic second variation
+    (:meth:`shellgrip.axisym.model.AxisymModel.joint_harmonic_blocks`).
+    """
+    xs, xf, xp = v[0:3], v[3:6], v[6:9]
+    ns = jnp.cross(xs, xp)
+    nf = jnp.cross(xf, xp)
+    ns = ns / jnp.linalg.norm(ns)
+    nf = nf / jnp.linalg.norm(nf)
+    e = xp / jnp.linalg.norm(xp)
+    return jnp.arctan2(jnp.dot(jnp.cross(ns, nf), e), jnp.dot(ns, nf))

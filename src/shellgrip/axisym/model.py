@@ -207,6 +207,10 @@ def _points_volume_and_load(jets):
     return tuple(np.asarray(v)[:k] for v in out)
 
 
+_joint_angle_grad = jax.jit(jax.grad(kin.joint_dihedral_angle))
+_joint_angle_hess = jax.jit(jax.hessian(kin.joint_dihedral_angle))
+
+
 # --------------------------------------------------------------------------- harmonic maps
 
 def harmonic_jet_maps(N: np.ndarray, n: int):
@@ -666,6 +670,96 @@ class AxisymModel:
                     ab = ab * float(n) + bands[k]
                 out[n] = (ab, u)
         return out
+
+    def joint_harmonic_blocks(self, q, P: float, harmonics) -> dict:
+        """The rigid joints' part of the harmonic-n second variation at state q under the
+        cavity pressure P (Pa, the multiplier of the volume in the caller's Lagrangian):
+        ``{n: (idx, C)}`` with C (k, k) to be added to the harmonic matrix at the global
+        DOFs ``idx`` (k,), for n >= 1; empty without joints.
+
+        A joint ties the displacement and the meridional rotation beta of the two branch
+        nodes.  That is the rigid joint to first order; at second order a harmonic
+        perturbation changes the dihedral angle between the branches (through their
+        meridional stretches, the gamma = u_S . e_phi of each and the circle's own motion),
+        and the joint moment m does work on that change: the constrained second
+        variation gains pi m (J1^T H J1 + J2^T H J2), H the Hessian of
+        :func:`~shellgrip.axisym.kinematics.joint_dihedral_angle` and J1, J2 the cos and
+        sin parts of its arguments.  m comes from the second branch's equilibrium of its
+        own beta at the joint, d(E + P V)/d beta_j + 2 pi m dTheta/dbeta_j = 0.  Without
+        this term (up to session 24) the gripper's harmonic checks had a mode in the
+        film's first element at the joint whose onset moved earlier without limit as that
+        element shrank (n = 1 at dVbar -0.261, n = 2 at -0.369 on the default mesh, where
+        the 3D shell solver gives n = 3 at -0.41 and n = 2 at -0.42; docs/axisym.md).
+        The axisymmetric state itself is exact: its beta is the rotation angle.
+        """
+        harmonics = [int(n) for n in harmonics]
+        if any(n < 1 for n in harmonics):
+            raise ValueError(f"joint_harmonic_blocks takes n >= 1, got {harmonics}")
+        if not self.mesh.joints:
+            return {}
+        qn = self.node_values(q)
+        offs = self.mesh.node_offsets()
+        grads = {}
+        out: dict[int, list] = {n: [] for n in harmonics}
+        for (bi, be), (bj, bs) in self.mesh.joints:
+            ends = []
+            for b, end in ((bi, be), (bj, bs)):
+                bd = self.branches[b]
+                qb = self._branch_nodes(bd, qn)
+                t, nrm, lam = _node_frames(bd, qb)
+                k = 0 if end == "start" else -1
+                ends.append((offs[b] if end == "start" else offs[b + 1] - 1, t[k], nrm[k],
+                             lam[k], bd.Xn[k, 0] + qb[k, 0]))
+            if bj not in grads:  # branch bj's gradient of E + P V in its state DOFs
+                bd = self.branches[bj]
+                ne, ng = bd.w.shape
+                wt = TWO_PI * bd.w
+                ge = 0.0
+                for which, factor in (("energy", 1.0), ("volume", P)):
+                    gd = self._kernel(q, which)[bj][1]
+                    gH = np.einsum("eg,egdk,egd->ek", wt, self._B0[bj],
+                                   gd.reshape(ne, ng, 18))
+                    ge = ge + factor * self._state_chain(bd, self._branch_nodes(bd, qn),
+                                                         gH, None)[0]
+                grads[bj] = ge
+            # beta of bj's joint node: local node 0 of element 0 (start) or 1 of the last
+            g_beta = grads[bj][0, 3] if bs == "start" else grads[bj][-1, 7]
+            (ni, ti, nri, li, r), (nj, tj, nrj, lj, _) = ends
+            v0 = np.array([li * ti[0], 0.0, li * ti[1], lj * tj[0], 0.0, lj * tj[1],
+                           0.0, r, 0.0])
+            G = np.asarray(_joint_angle_grad(jnp.asarray(v0)))
+            H = np.asarray(_joint_angle_hess(jnp.asarray(v0)))
+            m = -g_beta / (TWO_PI * (G[3:6] @ np.array([lj * nrj[0], 0.0, lj * nrj[1]])))
+            for n in harmonics:
+                index, sign, _ = self.harmonic_dofs(n)
+                # node DOFs (a, b, c, eps, beta, gamma): cos part (a, c, eps, beta),
+                # sin part (b, gamma); jets at phi = 0 in (e_r, e_phi, e_z)
+                cols = [(ni, d) for d in range(6)] + [(nj, 3), (nj, 4), (nj, 5)]
+                J1 = np.zeros((9, len(cols)))
+                J2 = np.zeros((9, len(cols)))
+                for off, (e_col, b_col, g_col), t, nrm, lam in (
+                        (0, (3, 4, 5), ti, nri, li), (3, (6, 7, 8), tj, nrj, lj)):
+                    J1[off + 0, e_col], J1[off + 0, b_col] = t[0], lam * nrm[0]
+                    J1[off + 2, e_col], J1[off + 2, b_col] = t[1], lam * nrm[1]
+                    J2[off + 1, g_col] = 1.0
+                J1[7, 0], J1[7, 1] = 1.0, float(n)        # x_phi . e_phi: a + n b
+                J2[6, 0], J2[6, 1] = -float(n), -1.0      # x_phi . e_r: -(n a + b)
+                J2[8, 2] = -float(n)                      # x_phi . e_z: -n c
+                C = math.pi * m * (J1.T @ H @ J1 + J2.T @ H @ J2)
+                idx = np.array([index[node, d] for node, d in cols])
+                sgn = np.array([sign[node, d] for node, d in cols])
+                keep = idx >= 0
+                C = (C * sgn[:, None] * sgn[None, :])[np.ix_(keep, keep)]
+                out[n].append((idx[keep], C))
+        merged = {}
+        for n, blocks in out.items():
+            idx = np.unique(np.concatenate([b[0] for b in blocks]))
+            C = np.zeros((idx.size, idx.size))
+            for bi_, Cb in blocks:
+                pos = np.searchsorted(idx, bi_)
+                np.add.at(C, (pos[:, None], pos[None, :]), Cb)
+            merged[n] = (idx, C)
+        return merged
 
     def _harmonic_transform(self, bd, qn):
         """(ne, 1, 12, 12) element DOF transform of branch ``bd`` at nodal state ``qn``

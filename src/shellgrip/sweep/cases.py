@@ -133,8 +133,11 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
         raise ValueError(f"unknown axisym screen option(s) {unknown}; known: harmonics, "
                          f"film_elements, step")
     mesh = (settings.mesh, film) if settings.mesh is not None else None
+    # joint_moment=False: the screen's rules (screen-9) were fitted to the onsets of the
+    # harmonic checks without the joint's second-order term (docs/axisym.md, session 24);
+    # they keep that reading until they are fitted again
     res = deflate(design, solver="axisym", to=settings.to, harmonics=harmonics,
-                  stop_at_bifurcation=True, mesh=mesh, **opts)
+                  stop_at_bifurcation=True, mesh=mesh, joint_moment=False, **opts)
     bif, lim = res.first_bifurcation, res.first_limit_point
     v, p = np.asarray(res.dVbar), np.asarray(res.P_Pa)
     scr = screen_deflation(v, p, bif, lim, design, settings)
