@@ -333,36 +333,15 @@ def _stability(m, u, lam):
     return Keff, *inertia(Keff)
 
 
-def _volume_newton(m, history, tgt, max_iter: int = 25):
-    """Bordered Newton of the gripper ``m`` at volume dVbar = -``tgt`` (no contact, no
-    imperfection) from the secant predictor through the last two solutions of
-    ``history`` ([(-dVbar, u, P)]); (u, P, iterations), or None without convergence."""
-    import scipy.sparse as sp
-
-    from shellgrip.solvers.linear import SingularMatrixError, factorize
-
-    n = m.n_free
-    u, lam = history[-1][1].copy(), history[-1][2]
+def _volume_newton(m, history, tgt):
+    """:meth:`GripperModel.equilibrium_at_volume` at dVbar = -``tgt`` from the secant
+    predictor through the last two solutions of ``history`` ([(-dVbar, u, P)])."""
+    u, lam = history[-1][1], history[-1][2]
     if len(history) >= 2:
         (t1, u1, l1), (t2, u2, l2) = history[-2:]
         s = (tgt - t2) / (t2 - t1)
         u, lam = u2 + s * (u2 - u1), l2 + s * (l2 - l1)
-    for it in range(1, max_iter + 1):
-        f, K = m.internal(u)
-        V, gV, HV = m.volume_derivatives(u)
-        g = (V - m.V0) / m.V0 + tgt
-        A = sp.bmat([[K + lam * HV, gV[:, None]], [gV[None, :] / m.V0, None]])
-        try:
-            dx = factorize(A)(-np.append(f + lam * gV, g))
-        except SingularMatrixError:
-            return None
-        if not np.all(np.isfinite(dx)):
-            return None
-        u += dx[:n]
-        lam += dx[n]
-        if np.linalg.norm(dx[:n]) < 1e-10 * max(1e-3, np.linalg.norm(u)) and abs(g) < 1e-12:
-            return u, lam, it
-    return None
+    return m.equilibrium_at_volume(-tgt, u, lam)
 
 
 def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV, stability=False,

@@ -508,6 +508,40 @@ class GripperModel:
     def free_mass(self) -> np.ndarray:
         return self.mass[self.shell.free]
 
+    def equilibrium_at_volume(self, dVbar: float, u_free, P: float, max_iter: int = 25,
+                              tol: float = 1e-10):
+        """Static equilibrium at the prescribed volume V = V0 (1 + dVbar) by bordered
+        Newton from the state ``u_free`` and pressure ``P`` (Pa, SPEC sign: the
+        multiplier with f_int + P dV/du = 0): (u_free, P, iterations), or None when
+        Newton does not converge in ``max_iter`` steps (or meets a singular tangent).
+
+        No line search, no contact switching control: for the smooth pre-buckling path
+        (``benchmarks/bench_deflate3d.py prebuckling``, which predicts each start by the
+        secant through the last two solutions); the deflation paths of
+        :mod:`shellgrip.analysis.deflate3d` are the general tool.  Converged when the
+        displacement correction is below ``tol`` of the displacement and the volume is
+        met to 1e-12 relative."""
+        from shellgrip.solvers.linear import SingularMatrixError, factorize
+
+        n = self.n_free
+        u, lam = np.array(u_free, dtype=float), float(P)
+        for it in range(1, max_iter + 1):
+            f, K = self.internal(u)
+            V, gV, HV = self.volume_derivatives(u)
+            g = (V - self.V0) / self.V0 - dVbar
+            A = sp.bmat([[K + lam * HV, gV[:, None]], [gV[None, :] / self.V0, None]])
+            try:
+                dx = factorize(A)(-np.append(f + lam * gV, g))
+            except SingularMatrixError:
+                return None
+            if not np.all(np.isfinite(dx)):
+                return None
+            u += dx[:n]
+            lam += dx[n]
+            if np.linalg.norm(dx[:n]) < tol * max(1e-3, np.linalg.norm(u)) and abs(g) < 1e-12:
+                return u, lam, it
+        return None
+
 
 def lumped_mass(mesh: Mesh, thickness: np.ndarray, density: np.ndarray, n_edges: int
                 ) -> np.ndarray:
