@@ -199,7 +199,7 @@ def mesh(levels):
 def imperfection(level):
     rows = [_row(_run(level=level, amp=a)) | {"amp_h": a} for a in (0.001, 0.01, 0.05)]
     _print(rows, ["amp_h", "regime", "onset_dVbar", "onset_P_Pa", "onset_method", "M_DC",
-                  "M_CF", "elapsed_s"])
+                  "M_CF", "M_CF_max", "nonaxisym_dVbar", "completed", "elapsed_s"])
     return rows
 
 
