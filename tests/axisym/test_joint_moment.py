@@ -61,3 +61,48 @@ def test_linear_harmonic_buckling_refuses_a_jointed_mesh():
 
     with pytest.raises(ValueError, match="jointed"):
         harmonic_buckling(AxisymModel(gripper_mesh(GripperDesign())), harmonics=[2])
+
+
+class _NoContact:
+    """Contact is left out here (it starts at dVbar -0.54, past this stroke); the
+    film-shell contact model needs the two-branch mesh."""
+
+    k, n_points, w = 0.0, 0, np.zeros(1)
+
+    def __init__(self, model, factor=None):
+        pass
+
+    def gaps(self, q):
+        return np.array([np.inf])
+
+
+def test_a_collinear_joint_inside_the_shell_changes_no_onset(monkeypatch):
+    """A second, collinear joint in the middle of the hemisphere (a joint inside a smooth
+    shell, where the shell carries a bending moment) must leave the onsets unchanged: the
+    joint term has to vanish there and the two joints' blocks must not interfere."""
+    import shellgrip.axisym.deflation as D
+    from shellgrip.axisym.mesh import Branch, MeridianMesh, gripper_mesh
+
+    def split(design, n_shell=None, n_film=None):
+        shell, film = gripper_mesh(design, n_shell, n_film).branches
+        k = len(shell.nodes) // 2
+        a = Branch("shell A", "sphere", shell.radius, shell.nodes[:k + 1], shell.h,
+                   shell.material, start="clamped", end="joint")
+        b = Branch("shell B", "sphere", shell.radius, shell.nodes[k:], shell.h,
+                   shell.material, start="joint", end="joint")
+        return MeridianMesh((a, b, film),
+                            joints=(((0, "end"), (1, "start")), ((1, "end"), (2, "start"))))
+
+    opt = DeflationOptions(to=0.43, harmonics=(2, 3), contact=False)
+    whole = gripper_deflation(GripperDesign(), opt)
+    monkeypatch.setattr(D, "gripper_mesh", split)
+    monkeypatch.setattr(D, "FilmShellContact", _NoContact)
+    parts = gripper_deflation(GripperDesign(), opt)
+    # the same nodes: one more node copy at the inner joint (4 state DOFs, all tied but
+    # its eps, which each branch has its own of)
+    assert parts["mesh"]["state_dofs"] == whole["mesh"]["state_dofs"] + 1
+    w = {b["n"]: b["dVbar"] for b in whole["bifurcations"]}
+    p = {b["n"]: b["dVbar"] for b in parts["bifurcations"]}
+    assert set(w) == set(p) == {2, 3}
+    for n in (2, 3):
+        assert p[n] == pytest.approx(w[n], abs=1e-3)

@@ -162,7 +162,8 @@ class DeflationOptions:
 
 def _add_to_band(ab, u: int, idx, C):
     """Upper banded storage ``ab`` (u + 1, n) plus the symmetric block C at rows and
-    columns ``idx`` (a copy); the block must lie inside the band."""
+    columns ``idx`` (a copy; repeated indices add up); the block must lie inside the
+    band."""
     idx = np.asarray(idx)
     if idx.size and idx.max() - idx.min() > u:
         raise ValueError(f"block spans {idx.max() - idx.min()} > half-bandwidth {u}")
@@ -259,8 +260,8 @@ class GripperPath:
             bands = self.model.harmonic_bands_many(q, harmonics, [b[0] for b in per_branch])
             for n in harmonics:
                 ab, u = bands[n]
-                if n in joint:
-                    ab = _add_to_band(ab, u, *joint[n])
+                for idx, C in joint.get(n, ()):
+                    ab = _add_to_band(ab, u, idx, C)
                 try:
                     sla.cholesky_banded(ab, lower=False, check_finite=False)
                 except sla.LinAlgError:
@@ -269,9 +270,9 @@ class GripperPath:
         mats = self.model.harmonic_matrices_many(q, harmonics, per_branch)
         for n, (A,) in zip(harmonics, mats, strict=True):
             if n in joint:
-                idx, C = joint[n]
                 A = A.copy()
-                A[np.ix_(idx, idx)] += C
+                for idx, C in joint[n]:
+                    np.add.at(A, (idx[:, None], idx[None, :]), C)
             if with_contact:
                 A = A + self.contact.harmonic_stiffness(q, n)
             if n not in self._band:  # the half-bandwidth depends on the layout only

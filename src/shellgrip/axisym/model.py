@@ -674,8 +674,9 @@ class AxisymModel:
     def joint_harmonic_blocks(self, q, P: float, harmonics) -> dict:
         """The rigid joints' part of the harmonic-n second variation at state q under the
         cavity pressure P (Pa, the multiplier of the volume in the caller's Lagrangian):
-        ``{n: (idx, C)}`` with C (k, k) to be added to the harmonic matrix at the global
-        DOFs ``idx`` (k,), for n >= 1; empty without joints.
+        ``{n: [(idx, C), ...]}``, one block per joint, each C (k, k) to be added to the
+        harmonic matrix at the global DOFs ``idx`` (k,; a tied DOF may appear twice), for
+        n >= 1; empty without joints.
 
         A joint ties the displacement and the meridional rotation beta of the two branch
         nodes.  That is the rigid joint to first order; at second order a harmonic
@@ -751,15 +752,7 @@ class AxisymModel:
                 keep = idx >= 0
                 C = (C * sgn[:, None] * sgn[None, :])[np.ix_(keep, keep)]
                 out[n].append((idx[keep], C))
-        merged = {}
-        for n, blocks in out.items():
-            idx = np.unique(np.concatenate([b[0] for b in blocks]))
-            C = np.zeros((idx.size, idx.size))
-            for bi_, Cb in blocks:
-                pos = np.searchsorted(idx, bi_)
-                np.add.at(C, (pos[:, None], pos[None, :]), Cb)
-            merged[n] = (idx, C)
-        return merged
+        return out
 
     def _harmonic_transform(self, bd, qn):
         """(ne, 1, 12, 12) element DOF transform of branch ``bd`` at nodal state ``qn``
