@@ -121,10 +121,12 @@ def main(quick: bool = False) -> None:
     # (they first run where the film touches the shell, inside the timed run otherwise)
     deflate(GripperDesign(), to=0.02)
     GripperPath(GripperDesign(), DeflationOptions()).contact.warm_up()
-    for method in ("volume", "arclength"):
+    # "volume, old checks": without the joint term (what the sweep's screen runs)
+    for method, joint in (("volume", True), ("arclength", True), ("volume", False)):
         with _Clock() as c:
-            res = deflate(GripperDesign(), to=0.84, method=method)
-        print(f"{method:>9}: {len(res.dVbar)} points, wall {c.wall:.1f} s, CPU {c.cpu:.1f} s "
+            res = deflate(GripperDesign(), to=0.84, method=method, joint_moment=joint)
+        label = method if joint else f"{method}, old checks"
+        print(f"{label:>9}: {len(res.dVbar)} points, wall {c.wall:.1f} s, CPU {c.cpu:.1f} s "
               f"(checks {res.timings_s['bifurcation_checks']:.1f} s wall); first bifurcation "
               f"n = {res.first_bifurcation['n']} at dVbar = {res.first_bifurcation['dVbar']:.4f}"
               f", P_norm = {res.first_bifurcation['P_norm']:.4f}; P_norm(-0.84) = "
