@@ -27,20 +27,24 @@ def _bifurcations(film_elements, joint_moment):
     opt = DeflationOptions(to=0.43, film_elements=film_elements, harmonics=(1, 2, 3),
                            joint_moment=joint_moment)
     r = gripper_deflation(GripperDesign(), opt)
+    assert tuple(r["harmonics"]) == (1, 2, 3) and r["completed"]  # n = 1 checked to -0.43
     return {b["n"]: b["dVbar"] for b in r["bifurcations"]}, r["first_bifurcation"]
 
 
 def test_joint_term_makes_the_onsets_independent_of_the_first_film_element_and_agree_with_3d():
     (b12, first12), (b24, first24) = _bifurcations(12, True), _bifurcations(24, True)
+    (old12, _), (old24, _) = _bifurcations(12, False), _bifurcations(24, False)
     assert first12["n"] == first24["n"] == 3  # the 3D order: n = 3 before n = 2
-    assert 1 not in b12 and 1 not in b24     # no rocking instability
     for n in (2, 3):
         assert b12[n] == pytest.approx(b24[n], abs=2e-3)
     assert b24[3] == pytest.approx(SHELL_3D_N3, abs=0.01)
     assert b24[2] == pytest.approx(SHELL_3D_N2, abs=0.01)
-    # without the term the onset moves with the first element (the artefact)
-    (old12, _), (old24, _) = _bifurcations(12, False), _bifurcations(24, False)
-    assert old24[1] > old12[1] + 0.05  # n = 1 at -0.26 against -0.34
+    # the n = 1 "rocking": without the term the same checks find it on both meshes, at an
+    # onset that moves with the first film element (-0.34 on 12, -0.26 on 24: the
+    # artefact); with the term n = 1 stays stable over the stroke on both, as the 3D
+    # tangent's n = 1 eigenvalue, which does not fall with the pressure, says it must
+    assert old12[1] < -0.30 and old24[1] > old12[1] + 0.05
+    assert set(b12) == set(b24) == {2, 3}
 
 
 def test_dihedral_angle_is_a_right_angle_at_rest_and_invariant_under_rotations():
