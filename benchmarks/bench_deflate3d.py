@@ -292,8 +292,10 @@ def _lowest_modes(m, Keff, lu, mass, k: int = 10):
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
-    n = Keff.shape[0]
-    op = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+    from shellgrip.solvers.linear import trusted_solve
+
+    n = Keff.shape[0]  # lu was checked by inertia(): no per-solve check inside ARPACK
+    op = spla.LinearOperator((n, n), matvec=trusted_solve(lu, n), dtype=float)
     vals, vecs = spla.eigsh(Keff, k=k, M=sp.diags(mass), sigma=0.0, which="LM", OPinv=op,
                             tol=1e-9)
     return [(float(vals[i]), *_equator_harmonic(m, vecs[:, i])) for i in np.argsort(vals)]
@@ -333,17 +335,6 @@ def _stability(m, u, lam):
     return Keff, *inertia(Keff)
 
 
-def _volume_newton(m, history, tgt):
-    """:meth:`GripperModel.equilibrium_at_volume` at dVbar = -``tgt`` from the secant
-    predictor through the last two solutions of ``history`` ([(-dVbar, u, P)])."""
-    u, lam = history[-1][1], history[-1][2]
-    if len(history) >= 2:
-        (t1, u1, l1), (t2, u2, l2) = history[-2:]
-        s = (tgt - t2) / (t2 - t1)
-        u, lam = u2 + s * (u2 - u1), l2 + s * (l2 - l1)
-    return m.equilibrium_at_volume(-tgt, u, lam)
-
-
 def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV, stability=False,
                 out=None):
     """Pre-buckling pressure at fixed volumes, 3D (bordered Newton at each prescribed
@@ -351,10 +342,10 @@ def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV, stability=F
     docs/deflation.md.  ``rigid``: shell modulus x 1000, so the film is a clamped plate
     whose linear stiffness is p/dV = 192 D / (pi a^6) (reported as dP/dVbar).
 
-    Each volume's Newton starts from the secant through the last two solutions and
-    factorises the bordered tangent with :func:`shellgrip.solvers.linear.factorize`
-    (diagonal pivots, backward-error check; SuperLU's default partial pivoting, used up
-    to session 23, filled the N = 64 system several times more).  ``stability``: at each
+    The path is :meth:`GripperModel.volume_path` (secant predictor, step halving,
+    bordered Newton with :func:`shellgrip.solvers.linear.factorize`: diagonal pivots,
+    backward-error check; SuperLU's default partial pivoting, used up to session 23,
+    filled the N = 64 system several times more).  ``stability``: at each
     volume also the number of negative eigenvalues of K + P d2V/du2 (its inertia), its
     eigenvalues nearest zero in the lumped-mass metric with their equator harmonics, and
     per harmonic the volume where the lowest one reaches zero (:func:`_zero_estimates`):
@@ -396,32 +387,21 @@ def prebuckling(meshes, crease="joint", rigid=False, volumes=PRE_DV, stability=F
         row = {"model": f"3D {crease}", "mesh": spec, "free_dofs": n, "dP/dVbar_lin": lin}
         print(f"  {spec}: {n} free DOFs, dP/dVbar (linear) {lin:.4g} Pa, "
               f"{time.perf_counter() - t0:.0f} s", flush=True)
-        history, per_volume, iters = [(0.0, u.copy(), 0.0)], [], 0
+        per_volume, iters = [], 0
         mass = m.free_mass().copy()
         mass[mass == 0] = 1e-9 * mass.max()
 
+        path = m.volume_path(volumes)
         for tgt in volumes:
             with single_threaded_blas():
-                done, tries = None, 0
-                while history[-1][0] != tgt:
-                    # halve the step from the last solution until Newton converges
-                    for halvings in range(4):
-                        at = tgt if halvings == 0 else \
-                            history[-1][0] + (tgt - history[-1][0]) / 2 ** halvings
-                        done = _volume_newton(m, history, at)
-                        if done is not None:
-                            break
-                    if done is None:
-                        break
-                    history.append((at, done[0].copy(), done[1]))
-                    iters += done[2]
-                    tries += done[2]
-                if done is None:
-                    print(f"  {spec}: no convergence towards dVbar {-tgt:g} "
-                          f"(last solved {-history[-1][0]:g}); stopping this mesh")
+                point = next(path, None)
+                if point is None:
+                    print(f"  {spec}: no convergence towards dVbar {-tgt:g}; stopping this "
+                          f"mesh")
                     row["stopped_at"] = -tgt
                     break
-                u, lam, newton_iters = history[-1][1], history[-1][2], tries
+                _, u, lam, newton_iters = point
+                iters += newton_iters
                 row[f"P@{-tgt:g}"] = lam
                 rec = {"mesh": spec, "free_dofs": n, "dV": tgt, "P_Pa": lam,
                        "P_axisym": float(ref(tgt)), "newton": newton_iters,

@@ -19,29 +19,24 @@ from __future__ import annotations
 import argparse
 from concurrent.futures import ProcessPoolExecutor
 
-import numpy as np
 from refined_agreement import finest_references
 
 from shellgrip.analysis.regimes import REGIME_NAMES
 
 
 def _screen(args):
+    """(class, certainty, uncertain, first bifurcation (n, |dVbar|) or None) of the
+    sweep's own screen case (:func:`shellgrip.sweep.cases.axisym_screen`)."""
     hbar, tbar, joint_moment, margin = args
-    from shellgrip.analysis.deflate import deflate
     from shellgrip.design import GripperDesign
-    from shellgrip.sweep.cases import screen_harmonics
+    from shellgrip.sweep.cases import axisym_screen
     from shellgrip.sweep.definition import SweepSettings
-    from shellgrip.sweep.screen import screen_deflation
 
-    design = GripperDesign.from_normalized(hbar=hbar, tbar=tbar)
-    settings = SweepSettings(solver="axisym", uncertain_margin=margin)
-    res = deflate(design, solver="axisym", to=settings.to,
-                  harmonics=screen_harmonics(design.hbar), stop_at_bifurcation=True,
-                  joint_moment=joint_moment)
-    scr = screen_deflation(np.asarray(res.dVbar), np.asarray(res.P_Pa),
-                           res.first_bifurcation, res.first_limit_point, design, settings)
-    b = res.first_bifurcation
-    return (int(scr.regime), scr.certainty, scr.uncertain,
+    out = axisym_screen(GripperDesign.from_normalized(hbar=hbar, tbar=tbar),
+                        SweepSettings(solver="axisym", uncertain_margin=margin),
+                        joint_moment=joint_moment)
+    m, b = out["metrics"], out["details"]["first_bifurcation"]
+    return (m["regime"], m["certainty"], bool(m["uncertain"]),
             None if b is None else (b["n"], round(-b["dVbar"], 3)))
 
 

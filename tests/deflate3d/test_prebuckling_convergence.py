@@ -1,6 +1,6 @@
 """The 3D pre-buckling pressure converges to the axisymmetric solver's (a second method).
 
-Default design, no imperfection, static volume control (``equilibrium_at_volume``).  The
+Default design, no imperfection, static volume control (``GripperModel.volume_path``).  The
 3D pressure converges from below at second order from N = 64 on; the heavy version
 (``python benchmarks/bench_deflate3d.py prebuckling --meshes 32,8,8 64,16,16 128,32,32
 192,48,48``, docs/deflation.md, session 24) gives -16.2 / -4.7 / -1.2 / -0.5 % at dVbar
@@ -24,17 +24,12 @@ VOLUMES = (0.01, 0.02, 0.05, 0.10)
 
 def _pressures_3d(n):
     m = gripper_model(GripperDesign(), GripperMesh.from_level(n), contact=False)
-    hist = [(0.0, np.zeros(m.n_free), 0.0)]
-    for v in VOLUMES:
-        (t1, u1, p1), (t2, u2, p2) = ([hist[0]] + hist)[-2:]
-        s = (v - t2) / (t2 - t1) if t2 > t1 else 0.0
-        sol = m.equilibrium_at_volume(-v, u2 + s * (u2 - u1), p2 + s * (p2 - p1))
-        assert sol is not None, f"no equilibrium at dVbar {-v} on N = {n}"
-        u, p, _ = sol
-        V = m.volume(u)
-        assert V / m.V0 - 1 == pytest.approx(-v, abs=1e-12)  # the volume is met exactly
-        hist.append((v, u, p))
-    return {v: p for v, _, p in hist[1:]}
+    out = {}
+    for v, u, p, _ in m.volume_path(VOLUMES):
+        assert m.volume(u) / m.V0 - 1 == pytest.approx(-v, abs=1e-12)  # met exactly
+        out[v] = p
+    assert list(out) == list(VOLUMES), f"no equilibrium beyond {list(out)} on N = {n}"
+    return out
 
 
 @pytest.mark.slow

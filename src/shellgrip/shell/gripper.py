@@ -508,6 +508,34 @@ class GripperModel:
     def free_mass(self) -> np.ndarray:
         return self.mass[self.shell.free]
 
+    def volume_path(self, volumes, halvings: int = 3):
+        """Static equilibria at the increasing strokes ``volumes`` (-dVbar > 0) from rest:
+        yields (stroke, u_free, P, Newton iterations) for each, in order, and stops early
+        where :meth:`equilibrium_at_volume` fails even after ``halvings`` halvings of the
+        step (the caller sees fewer items than volumes).
+
+        Each start is the secant through the last two solutions (from rest, the rest
+        state); a failed step is retried from the last solution at half the step, and
+        the intermediate solutions feed the secant.  For the smooth pre-buckling path (no
+        contact control): ``benchmarks/bench_deflate3d.py prebuckling`` and the tests."""
+        hist = [(0.0, np.zeros(self.n_free), 0.0)]
+        for target in volumes:
+            iterations = 0
+            while hist[-1][0] != target:
+                for k in range(halvings + 1):
+                    at = target if k == 0 else hist[-1][0] + (target - hist[-1][0]) / 2**k
+                    (t1, u1, p1), (t2, u2, p2) = hist[-2:] if len(hist) > 1 else hist * 2
+                    s = (at - t2) / (t2 - t1) if t2 > t1 else 0.0
+                    sol = self.equilibrium_at_volume(-at, u2 + s * (u2 - u1),
+                                                     p2 + s * (p2 - p1))
+                    if sol is not None:
+                        break
+                else:
+                    return
+                hist.append((at, sol[0], sol[1]))
+                iterations += sol[2]
+            yield target, hist[-1][1].copy(), hist[-1][2], iterations
+
     def equilibrium_at_volume(self, dVbar: float, u_free, P: float, max_iter: int = 25,
                               tol: float = 1e-10):
         """Static equilibrium at the prescribed volume V = V0 (1 + dVbar) by bordered
@@ -516,8 +544,7 @@ class GripperModel:
         Newton does not converge in ``max_iter`` steps (or meets a singular tangent).
 
         No line search, no contact switching control: for the smooth pre-buckling path
-        (``benchmarks/bench_deflate3d.py prebuckling``, which predicts each start by the
-        secant through the last two solutions); the deflation paths of
+        (:meth:`volume_path` predicts each start); the deflation paths of
         :mod:`shellgrip.analysis.deflate3d` are the general tool.  Converged when the
         displacement correction is below ``tol`` of the displacement and the volume is
         met to 1e-12 relative."""

@@ -101,7 +101,7 @@ def screen_harmonics(hbar: float) -> tuple:
     return tuple(n for n in default_harmonics(hbar) if n >= 2)
 
 
-def axisym_screen(design, settings: SweepSettings) -> dict:
+def axisym_screen(design, settings: SweepSettings, joint_moment: bool = False) -> dict:
     """Screen one design with the axisymmetric deflation (an approximation of the regime).
 
     Runs :func:`shellgrip.analysis.deflate.deflate` with ``solver="axisym"`` (volume
@@ -116,6 +116,11 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
     A run that fails to converge before the screen could decide (no bifurcation and no
     drop yet) raises with the solver's message; one that fails after a bifurcation was
     found still gives the screen (the path beyond is not used).
+
+    ``joint_moment`` (False for every sweep case): the harmonic checks without the joint's
+    second-order term, the onsets the screen's rules (screen-9) were fitted to
+    (docs/axisym.md, session 24); True gives the corrected checks, which
+    ``benchmarks/screen_joint.py`` measures the present rules on.
     """
     try:
         from shellgrip.analysis.deflate import deflate
@@ -133,11 +138,8 @@ def axisym_screen(design, settings: SweepSettings) -> dict:
         raise ValueError(f"unknown axisym screen option(s) {unknown}; known: harmonics, "
                          f"film_elements, step")
     mesh = (settings.mesh, film) if settings.mesh is not None else None
-    # joint_moment=False: the screen's rules (screen-9) were fitted to the onsets of the
-    # harmonic checks without the joint's second-order term (docs/axisym.md, session 24);
-    # they keep that reading until they are fitted again
     res = deflate(design, solver="axisym", to=settings.to, harmonics=harmonics,
-                  stop_at_bifurcation=True, mesh=mesh, joint_moment=False, **opts)
+                  stop_at_bifurcation=True, mesh=mesh, joint_moment=joint_moment, **opts)
     bif, lim = res.first_bifurcation, res.first_limit_point
     v, p = np.asarray(res.dVbar), np.asarray(res.P_Pa)
     scr = screen_deflation(v, p, bif, lim, design, settings)
