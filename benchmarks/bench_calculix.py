@@ -5,17 +5,26 @@ CalculiX (``ccx``, Debian package calculix-ccx) gets a structured mesh of 8-node
 quadratic quadrilateral shells (S8R; ccx expands them to 20-node bricks) written by the
 generator below, a *BUCKLE step about the linear state under a 1 Pa external pressure
 (*DLOAD P: dead load, ccx's *BUCKLE has no follower load stiffness), clamped polar hole
-edge, free base.  shellgrip runs ``buckle(dome, solver="shell", load=...)`` on its own
-triangle meshes.  Two error columns: against each solver's finest mesh (its converged
-value), and against VERIFICATION.md #3b (Sanders-Koiter shell of revolution, nu =
-0.4998, 2 deg clamped hole) interpolated linearly in hbar between its 0.01 and 0.05 rows
--- only a guide at hbar = 0.02 (the 3D and finite-strain differences are O(hbar)).
+edge, free base.  shellgrip runs ``buckle(dome, solver="shell", load=...)`` on two of its
+own triangle mesh families: the default (``DomeMeshSpec(n)``) and the uniform one
+(``DomeMeshSpec.uniform(n)``).  Error columns: against each solver's finest mesh, against
+VERIFICATION.md #3b (Sanders-Koiter shell of revolution, nu = 0.4998, 2 deg clamped hole)
+interpolated linearly in hbar between its 0.01 and 0.05 rows (only a guide at hbar = 0.02:
+the 3D and finite-strain differences are O(hbar)), and "vs ref": shellgrip against its
+axisymmetric solver on the same dome (the same shell theory, exact around the axis),
+CalculiX against its own limit (Richardson, order 2, from its two finest square meshes).
+
+The summary compares the cheapest CalculiX mesh within 1 % of its limit (any of its
+meshes) with each shellgrip family's converged mesh: the first from which every finer
+mesh of the family is within 1 % of the axisymmetric solver.  The process pins itself
+(and ccx, its child) to one core unless ``--all-cores``, so both codes run on the same
+single core.
 
 Material for ccx: linear elastic with the dome's small-strain E and nu = 0.4998 (the
 S8R expansion into C3D20R bricks takes it without locking: the n = 2 factor changes by
 0.3 % from 64x16 to 128x32).
 
-Run:  python benchmarks/bench_calculix.py [--quick] [--hbar 0.02] [--repeat 3]
+Run:  python benchmarks/bench_calculix.py [--quick] [--hbar 0.02] [--repeat 3] [--all-cores]
 Skips the CalculiX part with a message when ``ccx`` is not on PATH.
 """
 
@@ -132,14 +141,23 @@ def run_ccx(R, h, E, nu, valve, theta, n_circ, n_merid, modes=6):
     return factors, n_nodes, 9 * n_nodes, wall, cpu
 
 
-def run_shellgrip(dome, n_circ, load):
+def run_shellgrip(dome, mesh, load):
     from shellgrip.analysis.buckle import buckle
 
     c0, t0 = time.process_time(), time.perf_counter()
-    r = buckle(dome, solver="shell", load=load, modes=4, mesh=n_circ)
+    r = buckle(dome, solver="shell", load=load, modes=4, mesh=mesh)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     p2 = r.extra["lowest_P_norm_by_n"].get("2", math.nan)
     return p2, r.mesh["nodes"], r.mesh["dofs"], wall, cpu
+
+
+def settled(rows, ref, tol=0.01):
+    """The first row of a family (ascending mesh) from which every row is within ``tol``
+    of ``ref``: its converged mesh, not a lucky one; None if none."""
+    for i, row in enumerate(rows):
+        if all(abs(r["p"] / ref - 1) < tol for r in rows[i:]):
+            return row
+    return None
 
 
 def main() -> None:
@@ -150,67 +168,122 @@ def main() -> None:
                     help="Poisson ratio for ccx (default: the dome's, 0.4998)")
     ap.add_argument("--repeat", type=int, default=1,
                     help="runs per row; the row keeps the fastest (wall) run")
+    ap.add_argument("--all-cores", action="store_true",
+                    help="do not pin the benchmark (and ccx, its child) to one core")
     args = ap.parse_args()
     if args.repeat < 1:
         ap.error("--repeat must be >= 1")
+    if not args.all_cores and hasattr(os, "sched_setaffinity"):
+        # one core for both codes (ccx inherits the affinity): wall times per core,
+        # whatever threads JAX, OpenBLAS or ccx start
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 
     def best(run, *a):
         runs = [run(*a) for _ in range(args.repeat)]
         return min(runs, key=lambda r: r[3])
 
+    from shellgrip.analysis.buckle import buckle
     from shellgrip.design import Dome
     from shellgrip.jaxconfig import ensure_x64
+    from shellgrip.shell.buckling import DomeMeshSpec
 
     ensure_x64()
     dome = Dome.from_normalized(args.hbar, math.pi / 2)
     eh3 = dome.E * dome.hbar**3
     nu = dome.material.nu if args.nu_ccx is None else args.nu_ccx
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    families = {
+        "default": (DomeMeshSpec, [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]),
+        "uniform": (DomeMeshSpec.uniform,
+                    [24, 32, 48, 64] if args.quick else [24, 32, 48, 64, 96, 128]),
+    }
     rows = []
-    ours = [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]
     # warm the compiled kernels (persistent cache) so that no row pays the compile
-    run_shellgrip(dome, 32, "dead")
-    for load in ("dead", "follower"):
-        for n in ours:
-            p2, nn, nd, wall, cpu = best(run_shellgrip, dome, n, load)
-            rows.append((f"shellgrip ({load})", f"{n} base nodes", nd, p2, wall, cpu))
-            print(rows[-1], flush=True)
+    for make, _ in families.values():
+        for load in ("dead", "follower"):
+            run_shellgrip(dome, make(32), load)
+    for fam, (make, sizes) in families.items():
+        for load in ("dead", "follower"):
+            for n in sizes:
+                spec = make(n)
+                p2, nn, nd, wall, cpu = best(run_shellgrip, dome, spec, load)
+                rows.append(dict(solver=f"shellgrip {fam} ({load})", load=load,
+                                 mesh=f"{n}x{spec.rings(dome.theta)}", dofs=nd, p=p2,
+                                 wall=wall, cpu=cpu))
+                print(rows[-1], flush=True)
+    ccx_rows = []
     if shutil.which("ccx") is None:
         print("\nCalculiX comparison skipped: `ccx` is not installed "
               "(apt-get install calculix-ccx)")
     else:
-        meshes = [(32, 8), (48, 12), (64, 16)] if args.quick else \
-            [(32, 8), (48, 12), (64, 16), (96, 24), (128, 32)]
-        for nc, nm in meshes:
+        square = [(32, 8), (48, 12), (64, 16)] if args.quick else \
+            [(32, 8), (40, 10), (48, 12), (64, 16), (96, 24), (128, 32)]
+        # meridionally refined variants, so that ccx's cheapest < 1 % mesh is its own best
+        variants = [] if args.quick else [(32, 12), (32, 16), (40, 14)]
+        for nc, nm in square + variants:
             f, nn, nd, wall, cpu = best(run_ccx, dome.R, dome.h, dome.E, nu,
                                         dome.valve_angle, dome.theta, nc, nm)
             pos = sorted(v for v in f if v > 0)
-            rows.append(("CalculiX S8R (dead)", f"{nc}x{nm}", nd,
-                         pos[0] / eh3 if pos else math.nan, wall, cpu))
-            print(rows[-1], "factors/(E hbar^3):", [round(v / eh3, 5) for v in f],
+            ccx_rows.append(dict(solver="CalculiX S8R (dead)", load="dead", mesh=f"{nc}x{nm}",
+                                 dofs=nd, p=pos[0] / eh3 if pos else math.nan, wall=wall,
+                                 cpu=cpu, square=(nc, nm) in square))
+            print(ccx_rows[-1], "factors/(E hbar^3):", [round(v / eh3, 5) for v in f],
                   flush=True)
     print(f"\nfree hemisphere hbar = {args.hbar}, nu = {dome.material.nu} (ccx nu = {nu}), "
-          f"R = {dome.R * 1e3:g} mm, 2 deg clamped hole; lowest n = 2 P_c/(E hbar^3)")
-    finest = {}
-    for solver, *_rest in rows:
-        finest[solver] = [r for r in rows if r[0] == solver][-1][3]
+          f"R = {dome.R * 1e3:g} mm, 2 deg clamped hole; lowest n = 2 P_c/(E hbar^3); "
+          f"{cores} core(s), fastest of {args.repeat}")
     ref3b = {ld: _interp_3b(args.hbar, ld) for ld in ("dead", "follower")}
     print(f"#3b interpolated to hbar = {args.hbar}: dead {ref3b['dead']:.4f}, follower "
           f"{ref3b['follower']:.4f}")
     # the second method: shellgrip's axisymmetric solver on the same dome (n = 2 exact
     # around the axis; 160 meridian elements, converged to 1e-6)
-    from shellgrip.analysis.buckle import buckle
-
     ax = {ld: buckle(dome, solver="axisym", load=ld, harmonics=[2], modes=1,
                      mesh=160).lowest["P_norm"] for ld in ("dead", "follower")}
     print(f"axisymmetric solver, same dome: dead {ax['dead']:.6f}, follower "
           f"{ax['follower']:.6f}")
-    print(f"{'solver':24s} {'mesh':>14s} {'DOFs':>8s} {'P_c/(E hbar^3)':>15s} "
-          f"{'vs finest':>9s} {'vs #3b':>8s} {'vs axisym':>9s} {'wall_s':>7s} {'cpu_s':>7s}")
-    for solver, mesh, nd, p, wall, cpu in rows:
-        ld = "follower" if "follower" in solver else "dead"
-        err, e3, ea = p / finest[solver] - 1, p / ref3b[ld] - 1, p / ax[ld] - 1
-        print(f"{solver:24s} {mesh:>14s} {nd:8d} {p:15.5f} {100 * err:+8.2f}% "
-              f"{100 * e3:+7.2f}% {100 * ea:+8.2f}% {wall:7.2f} {cpu:7.2f}")
+    # ccx's converged value: Richardson (order 2) from its two finest square meshes
+    sq = [r for r in ccx_rows if r["square"]]
+    ccx_limit = math.nan
+    if len(sq) >= 2:
+        a, b = sq[-2:]
+        ratio = int(b["mesh"].split("x")[0]) / int(a["mesh"].split("x")[0])
+        ccx_limit = b["p"] + (b["p"] - a["p"]) / (ratio**2 - 1)
+        print(f"CalculiX limit (Richardson, order 2, {a['mesh']} and {b['mesh']}): "
+              f"{ccx_limit:.5f}")
+    finest = {}
+    for r in rows + ccx_rows:
+        finest[r["solver"]] = r["p"]  # ascending meshes: the last one is the finest
+    print(f"{'solver':28s} {'mesh':>8s} {'DOFs':>7s} {'P_c/(E hbar^3)':>15s} "
+          f"{'vs finest':>9s} {'vs #3b':>8s} {'vs ref':>8s} {'wall_s':>7s} {'cpu_s':>7s}")
+    for r in rows + ccx_rows:
+        ref = ccx_limit if r["solver"].startswith("CalculiX") else ax[r["load"]]
+        r["err"] = r["p"] / ref - 1
+        print(f"{r['solver']:28s} {r['mesh']:>8s} {r['dofs']:7d} {r['p']:15.5f} "
+              f"{100 * (r['p'] / finest[r['solver']] - 1):+8.2f}% "
+              f"{100 * (r['p'] / ref3b[r['load']] - 1):+7.2f}% {100 * r['err']:+7.2f}% "
+              f"{r['wall']:7.2f} {r['cpu']:7.2f}")
+    print("(vs ref: shellgrip against the axisymmetric solver, CalculiX against its own "
+          "limit)")
+    if not ccx_rows:
+        return
+    ok = [r for r in ccx_rows if abs(r["err"]) < 0.01]
+    if not ok:
+        print("no CalculiX mesh within 1 % of its limit")
+        return
+    cx = min(ok, key=lambda r: r["wall"])
+    print(f"\nCalculiX, cheapest mesh within 1 % of its limit: {cx['mesh']} "
+          f"({100 * cx['err']:+.2f} %), {cx['wall']:.2f} s wall, {cx['cpu']:.2f} s CPU")
+    for fam in families:
+        for load in ("follower", "dead"):
+            name = f"shellgrip {fam} ({load})"
+            row = settled([r for r in rows if r["solver"] == name], ax[load])
+            if row is None:
+                print(f"{name}: no mesh from which every finer one is within 1 %")
+                continue
+            print(f"{name}: converged (every mesh from {row['mesh']} on within 1 % of the "
+                  f"axisymmetric solver; {100 * row['err']:+.2f} %) in {row['wall']:.3f} s "
+                  f"wall, {row['cpu']:.3f} s CPU: {cx['wall'] / row['wall']:.1f}x faster "
+                  f"than CalculiX in wall time, {cx['cpu'] / row['cpu']:.1f}x in CPU time")
 
 
 def _interp_3b(hbar: float, load: str) -> float:

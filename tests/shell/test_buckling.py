@@ -63,3 +63,56 @@ def test_cli_json_names_the_buckling_problem():
     d = json.loads(r.stdout)
     assert (d["stiffness"], d["kinematics"]) == ("initial_stress", "shell_space")
     assert d["P_norm"] > 0
+
+
+def test_rest_hessian_is_the_hessian_at_the_stress_free_rest_state():
+    """K0 of linear buckling from the material part J^T W_kk J alone: the stress term
+    vanishes at the rest state, so it equals the full Hessian there (both kinematics);
+    away from rest it does not (the stress term is then real)."""
+    from shellgrip.shell.buckling import dome_model
+
+    dome = Dome.from_normalized(0.05, math.pi / 2)
+    for kin in ("shell_space", "koiter"):
+        model = dome_model(dome, 16, kin)
+        zero = np.zeros(model.ndof)
+        H, K = model.hessian(zero), model.rest_hessian()
+        assert abs(H - K).max() <= 1e-12 * abs(H).max()
+    d = 1e-3 * dome.R * np.random.default_rng(0).standard_normal(model.ndof)
+    d[model.fixed_mask] = 0.0
+    assert abs(model.hessian(d) - K).max() > 1e-6 * abs(H).max()  # the check can fail
+
+
+def test_uniform_mesh_family_converges_to_the_axisymmetric_solver():
+    """DomeMeshSpec.uniform (uniform meridional spacing, 2/3 of the base spacing): the
+    follower n = 2 pressure at hbar 0.02 within 1 % of the shell-of-revolution solver
+    (its second method) on 32 base nodes, and closer on 48; the default mesh of the same
+    base ring is 1.04 % above (docs/shell-formulation.md, "Session 25: a uniform mesh
+    family")."""
+    import pytest
+
+    from shellgrip.shell.buckling import DomeMeshSpec, buckle_dome
+
+    dome = Dome.from_normalized(0.02, math.pi / 2)
+    axisym = buckle(dome, solver="axisym", harmonics=[2], modes=1).lowest["P_norm"]
+    assert DomeMeshSpec.uniform(32).rings(math.pi / 2) == 12
+    err = {n: buckle_dome(dome, "follower", modes=2, mesh=DomeMeshSpec.uniform(n))
+           .lowest_by_n[2] / axisym - 1 for n in (32, 48)}
+    assert 0 < err[48] < err[32] < 0.01
+    with pytest.raises(ValueError, match="ring_factor"):
+        DomeMeshSpec(ring_factor=0.0)
+
+
+def test_cli_sets_the_3d_rings_and_end_refinement():
+    from typer.testing import CliRunner
+
+    from shellgrip.cli import app
+
+    r = CliRunner().invoke(app, ["buckle", "--hbar", "0.02", "--solver", "shell", "--mesh",
+                                 "16", "--rings", "6", "--end-refinement", "0", "--modes",
+                                 "2", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert (d["mesh"]["n_circ"], d["mesh"]["n_merid"], d["mesh"]["end_refinement"]) == \
+        (16, 6, 0.0)
+    r = CliRunner().invoke(app, ["buckle", "--rings", "6"])
+    assert r.exit_code != 0 and "--solver shell" in r.output

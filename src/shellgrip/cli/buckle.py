@@ -36,6 +36,11 @@ def register(app: typer.Typer) -> None:
         harmonics: str = typer.Option("0:12", help="wave numbers: N1:N2 or a list."),
         modes: int = typer.Option(5, help="eigenpairs per harmonic and overall."),
         mesh: int = typer.Option(None, help="meridian elements (axisym) / 3D mesh size."),
+        rings: int = typer.Option(None, help="--solver shell: rings of elements along the "
+                                  "meridian (default 1.75 mesh theta / 360 deg)."),
+        end_refinement: float = typer.Option(None, help="--solver shell: meridional "
+                                             "refinement of both ends, in [0, 1) (default "
+                                             "0.6; 0 = uniform)."),
         valve: float = typer.Option(2.0, help="half-angle of the clamped pole in degrees."),
         refine_check: bool = typer.Option(False, help="also solve 1.5x finer, report change."),
         out: str = typer.Option(None, help="folder for buckle.json."),
@@ -58,6 +63,19 @@ def register(app: typer.Typer) -> None:
         dome = Dome.from_normalized(hbar, math.radians(theta),
                                     R=quantity(R, "length", "mm", "--R"),
                                     valve_angle=math.radians(valve), base=base)
+        if rings is not None or end_refinement is not None:
+            if solver != "shell":
+                raise ValueError("--rings and --end-refinement set the 3D mesh: use them "
+                                 "with --solver shell")
+            from shellgrip.shell.buckling import DomeMeshSpec
+
+            if rings is not None and rings < 1:
+                raise ValueError(f"--rings must be >= 1, got {rings}")
+            default = DomeMeshSpec()
+            mesh = DomeMeshSpec(
+                n_circ=default.n_circ if mesh is None else mesh, n_merid=rings,
+                end_refinement=(default.end_refinement if end_refinement is None
+                                else end_refinement))
         res = buckle(dome, solver=solver, load=load, harmonics=parse_harmonics(harmonics),
                      modes=modes, mesh=mesh, out=out, refine_check=refine_check)
         d = res.to_dict()

@@ -46,8 +46,9 @@ from shellgrip.solvers.linear import factorize
 @dataclass(frozen=True)
 class DomeMeshSpec:
     """Resolution of a dome mesh: ``n_circ`` nodes on the base ring, ``n_merid`` rings of
-    elements along the meridian (default 1.75 n_circ theta / (2 pi)), ``grading`` =
-    meridional spacing at the pole / at the base.
+    elements along the meridian (default ``ring_factor`` n_circ theta / (2 pi), 1.75),
+    ``grading`` = meridional spacing at the pole / at the base, ``end_refinement`` as in
+    :func:`shellgrip.mesh.dome_mesh`.
 
     The default grading 0.3 refines towards the clamped pole: with a coarse pole (grading
     2) a spurious n = 1 tilt mode about the small clamp came out *below* n = 2 (0.45
@@ -59,11 +60,27 @@ class DomeMeshSpec:
     n_merid: int | None = None
     grading: float = 1.0
     end_refinement: float = 0.6
+    ring_factor: float = 1.75
+
+    def __post_init__(self):
+        if not (math.isfinite(self.ring_factor) and self.ring_factor > 0):
+            raise ValueError(f"ring_factor must be a positive number, got {self.ring_factor!r}")
+
+    @classmethod
+    def uniform(cls, n_circ: int) -> DomeMeshSpec:
+        """Uniform meridional spacing, 2/3 of the base ring's node spacing (``ring_factor``
+        1.5, no end refinement).  On the free hemisphere it is closer to the axisymmetric
+        solver than the default at every mesh measured (hbar 0.02, follower: +0.43 % at
+        32 base nodes against +1.04 %, +0.04 % at 96 against +0.62 %;
+        docs/shell-formulation.md, "Session 25: a uniform mesh family"), but under dead
+        load at hbar >= 0.05 the n = 1 tilt mode about the clamp comes out below n = 2 on
+        coarse meshes (24-32 base nodes), which the default's refined pole keeps above."""
+        return cls(n_circ=n_circ, end_refinement=0.0, ring_factor=1.5)
 
     def rings(self, theta: float) -> int:
         if self.n_merid is not None:
             return self.n_merid
-        return max(4, int(round(self.n_circ * theta / (2 * math.pi) * 1.75)))
+        return max(4, int(round(self.n_circ * theta / (2 * math.pi) * self.ring_factor)))
 
 
 @dataclass(frozen=True)
@@ -176,7 +193,7 @@ def _buckling_system(model: ShellModel, load: str, stiffness: str = "initial_str
         raise ValueError(f"stiffness must be one of {STIFFNESSES}, got {stiffness!r}")
     zero = np.zeros(model.ndof)
     f = follower_pressure_load(model, zero, 1.0)  # 1 Pa; equals the dead load at d = 0
-    K0 = model.hessian(zero)
+    K0 = model.rest_hessian()  # = model.hessian(zero), the rest state being stress free
     lu = factorize(K0)
     u1 = model.expand(lu(f[model.free]))
     if stiffness == "initial_stress":
@@ -213,10 +230,8 @@ def wave_number(model: ShellModel, d, nodes=None) -> tuple[int, float]:
     et = np.stack([-np.sin(alpha), np.cos(alpha), 0 * alpha], 1)
     comps = [np.sum(u[nodes] * er, 1), np.sum(u[nodes] * et, 1), u[nodes, 2]]
     nmax = len(nodes) // 2
-    power = np.zeros(nmax + 1)
-    for c in comps:
-        for k in range(nmax + 1):
-            power[k] += abs(np.mean(c * np.exp(-1j * k * alpha))) ** 2
+    basis = np.exp(-1j * np.outer(np.arange(nmax + 1), alpha))  # (nmax + 1, ring)
+    power = np.sum(np.abs(basis @ np.stack(comps, 1) / len(nodes)) ** 2, axis=1)
     n = int(np.argmax(power))
     return n, float(power[n] / max(power.sum(), 1e-300))
 
@@ -331,6 +346,7 @@ def buckle_shell(dome, load: str = "follower", modes: int = 5, mesh=None, out=No
         theta=dome.theta, E=dome.E, nu=dome.material.nu, valve_angle=dome.valve_angle,
         rows=rows, modes=mode_rows, lowest=lowest, ring_analogy_P_c_Pa=ring,
         mesh={"elements": r.n_triangles, "n_circ": r.n_circ, "n_merid": r.n_merid,
+              "end_refinement": _spec(mesh).end_refinement,
               "nodes": r.n_nodes, "dofs": r.ndof,
               "element": "rotation-free Kirchhoff-Love triangle (mid-edge normals)"},
         elapsed_s=r.seconds,

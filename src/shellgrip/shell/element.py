@@ -178,6 +178,21 @@ def element_hessian(density):
     return hess
 
 
+def element_material_stiffness(density):
+    """``km(q, ref) -> (21, 21)``: the material part J^T W_kk J of :func:`element_hessian`,
+    without the stress term d^2 (W_k . k) / dq^2.  At a stress-free state (W_k = 0: the
+    rest state, whose forms are the rest forms) it is the whole Hessian, at a fraction of
+    its cost, since the stress term is nearly all of it (linear buckling's K0)."""
+    w_kk, k_q = jax.hessian(density), jax.jacfwd(forms_vector)
+
+    def km(q, ref):
+        k = forms_vector(q, ref["slot"])
+        J = k_q(q, ref["slot"])
+        return J.T @ w_kk(k, ref) @ J
+
+    return km
+
+
 def element_initial_stress(density):
     """``ks(q, dq, ref) -> (21, 21)``: the classical initial-stress stiffness of one element
     at ``q`` for the stress increment of the displacement increment ``dq``,
@@ -326,6 +341,18 @@ def make_batched(material, n_thickness: int = 3, third_form: bool = False,
     hess = _scaled_kernel("one_hess", key, element_hessian(density), scale)
     forms = jax.jit(jax.vmap(lambda q, slot: fundamental_forms(q[:18].reshape(6, 3), q[18:], slot)))
     return energy, grad, hess, forms
+
+
+@functools.lru_cache(maxsize=16)
+def make_material_stiffness_kernel(material, n_thickness: int = 3, third_form: bool = False,
+                                   shifter: bool = False):
+    """JIT-compiled, element-vmapped :func:`element_material_stiffness`: ``(Q (m, 21),
+    ref) -> (m, 21, 21)``, with the modulus outside the compiled code as in
+    :func:`make_batched`."""
+    unit, scale = unit_modulus(material)
+    density = make_density(unit, n_thickness, third_form, shifter)
+    return _scaled_kernel("one_kmat", _kernel_key(unit, n_thickness, third_form, shifter),
+                          element_material_stiffness(density), scale)
 
 
 @functools.lru_cache(maxsize=16)

@@ -348,6 +348,17 @@ class ShellModel:
         """Tangent stiffness on the free DOFs (CSR, symmetric)."""
         return self._assemble(self.element_hessians(d))
 
+    def rest_hessian(self) -> sp.csr_matrix:
+        """The tangent stiffness at the rest state (d = 0) on the free DOFs: the material
+        part J^T W_kk J of each element Hessian alone (its stress term vanishes there,
+        the rest state being stress free; the same to rounding as ``hessian(0)``, tested),
+        about a third of the cost of :meth:`hessian`."""
+        from shellgrip.shell.element import make_material_stiffness_kernel
+
+        kernel = make_material_stiffness_kernel(self.material, self.n_thickness,
+                                                self.third_form, self.shifter)
+        return self._assemble(self._run(kernel, self._element_q(np.zeros(self.ndof))))
+
     def hessian_derivative(self, d, dd, step: float | None = None) -> sp.csr_matrix:
         """d/ds H(d + s dd) at s = 0 on the free DOFs: the initial-stress stiffness of
         the increment ``dd`` (linear in it).

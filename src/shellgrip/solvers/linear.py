@@ -11,6 +11,7 @@ poor.
 from __future__ import annotations
 
 import contextlib
+import functools
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,13 +29,23 @@ def single_threaded_blas():
     On a shared machine many BLAS threads fight over few cores; SuperLU gains little
     from them.  Without threadpoolctl this does nothing.
     """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
+    controller = _threadpool_controller()
+    if controller is None:
         yield
         return
-    with threadpool_limits(limits=1, user_api="blas"):
+    with controller.limit(limits=1, user_api="blas"):
         yield
+
+
+@functools.lru_cache(maxsize=1)
+def _threadpool_controller():
+    """threadpoolctl's view of the loaded BLAS libraries, made once per process (finding
+    them costs milliseconds, more than a small buckling solve's LU); None without it."""
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:
+        return None
+    return ThreadpoolController()
 
 
 def factorize(K, backend: str = "superlu", rtol: float | None = None):
