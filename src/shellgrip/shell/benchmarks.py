@@ -368,6 +368,8 @@ def suite_jobs(quick: bool = True) -> list[tuple]:
             (free_dome_case, dict(hbar=0.01, load="dead", n_circ=32)),
             (free_dome_axisym_case, dict(hbar=0.02, load="follower", n_circ=32, coarser=24)),
             (cantilever_case, dict(nx=16, ny=2, steps=6)),
+            (pressure_cantilever_case, dict(load="follower", nx=32, ny=4, steps=5)),
+            (pressure_cantilever_case, dict(load="dead", nx=32, ny=4, steps=5)),
             (pullout_cylinder_case, dict(n_circ=12, n_len=8)),
             (slit_annulus_case, dict(n_r=6, n_c=30, tolerance=0.07)),
             (tube_ring_case, dict(load="follower", n_circ=16)),
@@ -381,6 +383,8 @@ def suite_jobs(quick: bool = True) -> list[tuple]:
             (scordelis_lo_case, dict(n=32)),
             (pinched_cylinder_case, dict(n=48)),
             (cantilever_case, dict(nx=32, ny=4, steps=8)),
+            (pressure_cantilever_case, dict(load="follower", nx=64, ny=8)),
+            (pressure_cantilever_case, dict(load="dead", nx=64, ny=8)),
             (sze_hemisphere_case, dict(n=32, steps=10)),
             (pullout_cylinder_case, dict(n_circ=36, n_len=24)),
             (slit_annulus_case, dict(n_r=16, n_c=128)),
@@ -502,6 +506,84 @@ def cantilever_case(nx: int = 32, ny: int = 4, steps: int = 8,
                         tolerance, mesh_txt, mesh.n_points, len(model.free), dt),
         BenchmarkResult("#8 cantilever end shear, tip w", CANTILEVER_REF["w"], float(u[2]),
                         tolerance, mesh_txt, mesh.n_points, len(model.free), dt),
+    ]
+
+
+def elastica_cantilever(load_parameter: float, follower: bool = True,
+                        continuation: int = 40) -> tuple[float, float, float]:
+    """Tip (X / L, Z / L, rotation in rad) of an inextensible elastic cantilever (Euler
+    elastica, clamped at X = Z = 0 along +X) under a uniform load per unit length
+    q = ``load_parameter`` EI / L^3, normal to the deformed axis (a follower pressure,
+    pushing towards -Z at the start) or fixed along -Z (dead).
+
+    The independent reference of :func:`pressure_cantilever_case`: the planar Kirchhoff
+    rod equations n' + f = 0, m' + t x n = 0, m = EI theta' (n, m the force and moment
+    that the part beyond s exerts; t = (cos theta, sin theta); follower f = -q (-sin
+    theta, cos theta)) with theta(0) = X(0) = Z(0) = 0 and a free tip, m = n = 0, solved as
+    a boundary-value problem by ``scipy.integrate.solve_bvp`` (tolerance 1e-10) with
+    continuation in the load from the straight beam.  Linear limit: tip deflection
+    -q L^4 / (8 EI), rotation -q L^3 / (6 EI) (tested).
+    """
+    from scipy.integrate import solve_bvp
+
+    if not (math.isfinite(load_parameter) and load_parameter > 0):
+        raise ValueError(f"load_parameter must be a positive number, got {load_parameter!r}")
+    s = np.linspace(0.0, 1.0, 201)
+
+    def rhs(_, y, lam):
+        th, m, nx, nz = y[0], y[1], y[2], y[3]
+        fx, fz = (lam * np.sin(th), -lam * np.cos(th)) if follower else \
+            (0.0 * th, -lam + 0.0 * th)
+        return np.vstack([m, np.sin(th) * nx - np.cos(th) * nz, -fx, -fz, np.cos(th),
+                          np.sin(th)])
+
+    def bc(ya, yb):
+        return np.array([ya[0], ya[4], ya[5], yb[1], yb[2], yb[3]])
+
+    y = np.zeros((6, s.size))
+    y[4] = s
+    for lam in np.linspace(0.0, load_parameter, continuation + 1)[1:]:
+        sol = solve_bvp(lambda x, yy, lam=lam: rhs(x, yy, lam), bc, s, y, tol=1e-10,
+                        max_nodes=100_000)
+        if not sol.success:
+            raise RuntimeError(f"elastica reference: solve_bvp failed at q L^3 / EI = "
+                               f"{lam:.4g} ({sol.message})")
+        y = sol.sol(s)
+    tip = sol.sol(1.0)
+    return float(tip[4]), float(tip[5]), float(tip[0])
+
+
+def pressure_cantilever_case(load: str = "follower", nx: int = 32, ny: int = 4,
+                             steps: int = 10, load_parameter: float = 10.0,
+                             tolerance: float = 0.01) -> list[BenchmarkResult]:
+    """The strip of #8 (L = 10, b = 1, h = 0.1, E = 1.2e6, nu = 0, clamped at x = 0) under
+    a uniform pressure p = ``load_parameter`` EI / (b L^3) against its normal, follower
+    (:func:`~shellgrip.shell.static.solve_pressure_steps`: on the deformed surface, with
+    the load stiffness, non-symmetric on this open surface) or dead, in ``steps`` equal
+    load steps, against the elastica (:func:`elastica_cantilever`; nu = 0 keeps the strip
+    in cylindrical bending, and its axial strain, ~1e-4, is the only difference from the
+    inextensible rod).  At the default load the follower tip turns 89 deg and the dead one
+    60 deg.  Two rows: tip -u / L and -w / L (averaged over the tip nodes)."""
+    from shellgrip.shell.static import solve_pressure_steps
+
+    t0 = time.perf_counter()
+    L, b, h, E = 10.0, 1.0, 0.1, 1.2e6
+    EI = E * h**3 / 12.0 * b
+    mesh = plate_mesh(L, b, nx, ny, "alternating")
+    s = mesh.node_sets
+    model = ShellModel(mesh, KirchhoffPlaneStress(E, 0.0), h, Supports(clamped=s["u0"]))
+    p = load_parameter * EI / (b * L**3)
+    path = solve_pressure_steps(model, p * np.linspace(1.0 / steps, 1.0, steps), load=load)
+    u = model.displacements(path[-1][1])[s["u1"]].mean(axis=0) / L
+    X, Z, _ = elastica_cantilever(load_parameter, follower=(load == "follower"))
+    dt = time.perf_counter() - t0
+    txt = f"{nx}x{ny}, {steps} load steps, q L^3/EI = {load_parameter:g}"
+    name = f"cantilever under {load} pressure"
+    return [
+        BenchmarkResult(f"{name}, tip -u/L", 1.0 - X, float(-u[0]), tolerance, txt,
+                        mesh.n_points, len(model.free), dt),
+        BenchmarkResult(f"{name}, tip -w/L", -Z, float(-u[2]), tolerance, txt,
+                        mesh.n_points, len(model.free), dt),
     ]
 
 

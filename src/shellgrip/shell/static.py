@@ -1,5 +1,6 @@
 """Static solutions of a :class:`~shellgrip.shell.model.ShellModel`: linear, load control
-(:func:`solve_load_steps`) and arc-length continuation through limit points
+(:func:`solve_load_steps`; a uniform dead or follower pressure by
+:func:`solve_pressure_steps`) and arc-length continuation through limit points
 (:func:`solve_arc_length`, Crisfield's method in :func:`arc_length_crisfield`)."""
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ def solve_linear(model, f) -> np.ndarray:
 
 
 def solve_load_steps(model, f_ref, factors, d0=None, rtol: float = 1e-7, max_iter: int = 30,
-                     log=None):
-    """Geometrically nonlinear equilibrium under proportional dead loads, load control.
+                     log=None, load=None, load_stiffness=None):
+    """Geometrically nonlinear equilibrium under proportional loads, load control.
 
     Solves grad E(d) = lam f_ref for each ``lam`` in ``factors`` (ascending) by full
     Newton steps (:func:`shellgrip.solvers.newton.newton` with its residual line search
@@ -35,6 +36,12 @@ def solve_load_steps(model, f_ref, factors, d0=None, rtol: float = 1e-7, max_ite
     previous solution; a step that fails is cut in half (up to 5 times).  Converged when
     ||r|| <= rtol ||lam f|| or the step is below 1e-10 of the model size.
 
+    A load that depends on the state (a follower pressure): ``load(d) -> (ndof,)`` the
+    reference load at the DOF vector d (``f_ref`` then only sets the convergence scale:
+    pass ``load(d0)``) and ``load_stiffness(d)`` its stiffness -d load / d d on the free
+    DOFs (sparse; not symmetric for a follower pressure on an open surface); the Newton
+    matrix is then the whole tangent K(d) + lam load_stiffness(d), solved as it is.
+
     Returns a list of (lam, d (ndof,), NewtonResult).  Raises ValueError naming the load
     factor and the residual history when a step cannot be converged.
     """
@@ -42,6 +49,8 @@ def solve_load_steps(model, f_ref, factors, d0=None, rtol: float = 1e-7, max_ite
     from shellgrip.solvers.linear import solve as sparse_solve
     from shellgrip.solvers.newton import NewtonOptions, newton
 
+    if (load is None) != (load_stiffness is None):
+        raise ValueError("a state-dependent load needs both load and load_stiffness")
     free = model.free
     f = np.asarray(f_ref, float)
     d = np.zeros(model.ndof) if d0 is None else np.asarray(d0, float).copy()
@@ -54,11 +63,20 @@ def solve_load_steps(model, f_ref, factors, d0=None, rtol: float = 1e-7, max_ite
     while pending:
         lam = pending[0]
 
-        def residual(x, lam=lam):
-            return model.gradient(model.expand(x))[free] - lam * f[free]
+        if load is None:
+            def residual(x, lam=lam):
+                return model.gradient(model.expand(x))[free] - lam * f[free]
 
-        def tangent(x):
-            return model.hessian(model.expand(x))
+            def tangent(x):
+                return model.hessian(model.expand(x))
+        else:
+            def residual(x, lam=lam):
+                dx = model.expand(x)
+                return model.gradient(dx)[free] - lam * np.asarray(load(dx), float)[free]
+
+            def tangent(x, lam=lam):
+                dx = model.expand(x)
+                return model.hessian(dx) + lam * load_stiffness(dx)
 
         with single_threaded_blas():
             res = newton(residual, tangent, d[free], solve=sparse_solve,
@@ -83,6 +101,44 @@ def solve_load_steps(model, f_ref, factors, d0=None, rtol: float = 1e-7, max_ite
             log(f"load factor {lam:.4g}: {res.iterations} Newton iterations, "
                 f"|r| = {res.residual_norms[-1]:.2e}")
     return out
+
+
+def solve_pressure_steps(model, pressures, load: str = "follower", triangles=None, d0=None,
+                         rtol: float = 1e-7, max_iter: int = 30, log=None):
+    """Geometrically nonlinear equilibrium under a uniform pressure, load control.
+
+    Args:
+        model: the shell model.
+        pressures: ascending pressures (Pa; positive pushes against the surface normal,
+            the external pressure of a closed surface with outward normals).
+        load: ``"follower"`` (on the deformed surface, with its exact load stiffness,
+            non-symmetric on an open surface: :func:`~shellgrip.shell.loads.
+            follower_pressure_stiffness`) or ``"dead"`` (reference normals and areas).
+        triangles: the loaded triangles (default all).
+        d0, rtol, max_iter, log: as :func:`solve_load_steps`.
+
+    Returns :func:`solve_load_steps`'s list of (p, d, NewtonResult).
+    """
+    from shellgrip.shell.loads import (
+        dead_pressure_load,
+        follower_pressure_load,
+        follower_pressure_stiffness,
+    )
+
+    ps = np.asarray(pressures, float)
+    if ps.ndim != 1 or len(ps) == 0 or not np.all(np.isfinite(ps)) or np.any(np.diff(ps) <= 0):
+        raise ValueError(f"pressures must be a non-empty ascending sequence of finite "
+                         f"numbers (Pa), got {pressures!r}")
+    d = np.zeros(model.ndof) if d0 is None else np.asarray(d0, float)
+    if load == "dead":
+        return solve_load_steps(model, dead_pressure_load(model, 1.0, triangles), list(ps),
+                                d0, rtol, max_iter, log)
+    if load != "follower":
+        raise ValueError(f"load must be 'follower' or 'dead', got {load!r}")
+    return solve_load_steps(
+        model, follower_pressure_load(model, d, 1.0, triangles), list(ps), d0, rtol,
+        max_iter, log, load=lambda dd: follower_pressure_load(model, dd, 1.0, triangles),
+        load_stiffness=lambda dd: follower_pressure_stiffness(model, dd, 1.0, triangles))
 
 
 # --------------------------------------------------------------------------- arc length
