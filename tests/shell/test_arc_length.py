@@ -104,3 +104,15 @@ def test_shell_arc_length_matches_load_control_on_cantilever():
     assert np.abs(u_lc[:, 2]).max() > 4.0  # truly large deflection (w/L > 0.4)
     assert len(lines) >= len(path.lams) - 1 and "lam =" in lines[-1]
     assert np.all(np.diff(path.lams) > 0) and path.limit_points == ()
+
+
+def test_limit_point_estimate_uses_the_arc_length_of_unequal_steps():
+    """The parabola through the three points around a maximum is taken in the path's arc
+    length: exact for a load factor quadratic in it, whatever the step lengths (in step
+    units, as before session 25, it would be 1.11 here)."""
+    from shellgrip.shell.static import _limit_points
+
+    s = np.array([0.0, 0.5, 0.6, 1.5])
+    lam = 1.0 - (s - 0.55) ** 2
+    assert _limit_points(lam, np.diff(s, prepend=0.0)) == pytest.approx((1.0,), abs=1e-12)
+    assert _limit_points(lam)[0] == pytest.approx(1.11)

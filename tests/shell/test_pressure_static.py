@@ -75,3 +75,32 @@ def test_follower_newton_converges_quadratically_with_the_nonsymmetric_tangent()
     with pytest.raises(ValueError, match="both"):
         solve_load_steps(model, follower_pressure_load(model, d0, 1.0), [0.75],
                          load=lambda d: follower_pressure_load(model, d, 1.0))
+
+
+def test_follower_arc_length_matches_load_control_and_finds_the_cap_snap():
+    """Arc length under a follower pressure: on the strip it ends on the load-control
+    state (no limit point there); on a clamped shallow cap (lambda = 3.9) it passes the
+    axisymmetric snap-through, whose limit pressure the axisymmetric solver gives as
+    0.64933 p_cl (its own continuation, the same to 1e-6 on 32-120 elements): 64x24
+    within 2.5 % (measured -1.46 %; -0.8 % on 96x36, docs/shell-formulation.md)."""
+    from shellgrip.mesh import plate_mesh
+    from shellgrip.shell.material import KirchhoffPlaneStress
+    from shellgrip.shell.model import ShellModel, Supports
+    from shellgrip.shell.static import (
+        ArcLengthOptions,
+        solve_pressure_arc_length,
+        solve_pressure_steps,
+    )
+
+    mesh = plate_mesh(10.0, 1.0, 16, 2)
+    model = ShellModel(mesh, KirchhoffPlaneStress(1.2e6, 0.0), 0.1,
+                       Supports(clamped=mesh.node_sets["u0"]))
+    lc = solve_pressure_steps(model, np.linspace(0.1, 1.0, 10))[-1][1]
+    path = solve_pressure_arc_length(model, 1.0, options=ArcLengthOptions(dlam0=0.1))
+    assert path.completed and path.lams[-1] == pytest.approx(1.0)
+    assert np.abs(path.states[-1] - lc).max() < 1e-8 * np.abs(lc).max()
+    with pytest.raises(ValueError, match="p_end"):
+        solve_pressure_arc_length(model, 0.0)
+
+    (row,) = b.pressure_cap_snap_case(64, 24, dlam_max=0.03, tolerance=0.025)
+    assert row.passed and row.reference == pytest.approx(0.64933, abs=1e-4), row.to_dict()

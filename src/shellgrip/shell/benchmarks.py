@@ -385,6 +385,7 @@ def suite_jobs(quick: bool = True) -> list[tuple]:
             (cantilever_case, dict(nx=32, ny=4, steps=8)),
             (pressure_cantilever_case, dict(load="follower", nx=64, ny=8)),
             (pressure_cantilever_case, dict(load="dead", nx=64, ny=8)),
+            (pressure_cap_snap_case, dict(n_circ=96, n_merid=36)),
             (sze_hemisphere_case, dict(n=32, steps=10)),
             (pullout_cylinder_case, dict(n_circ=36, n_len=24)),
             (slit_annulus_case, dict(n_r=16, n_c=128)),
@@ -585,6 +586,110 @@ def pressure_cantilever_case(load: str = "follower", nx: int = 32, ny: int = 4,
         BenchmarkResult(f"{name}, tip -w/L", -Z, float(-u[2]), tolerance, txt,
                         mesh.n_points, len(model.free), dt),
     ]
+
+
+def _cap(hbar: float, theta_deg: float):
+    from shellgrip.design import Dome
+
+    dome = Dome(R=0.025, h=0.025 * hbar, theta=math.radians(theta_deg), base="clamped")
+    nu = 0.5  # the rubber's small-strain limit, in the classical pressure's formula
+    return dome, 2.0 * dome.E * hbar**2 / math.sqrt(3.0 * (1.0 - nu * nu))
+
+
+@functools.lru_cache(maxsize=4)
+def axisym_cap_snap(hbar: float = 0.01, theta_deg: float = 13.0, n_elements: int = 32
+                    ) -> float:
+    """Limit pressure / p_cl of a complete spherical cap (closed at the apex, clamped base)
+    under an external follower pressure, by the axisymmetric solver: its energy gradient
+    and tangent, the follower force of :meth:`AxisymModel.pressure_force` with its state
+    derivative by central differences (dense; the cap has a few hundred DOFs), traced by
+    :func:`shellgrip.solvers.continuation.arc_length` past the maximum, the maximum from
+    the parabola through the three points around it.  p_cl = 2 E hbar^2 / sqrt(3 (1 -
+    nu^2)), the classical pressure of the complete sphere.  The second method of
+    :func:`pressure_cap_snap_case` (the same value to 1e-6 on 32, 60 and 120 elements)."""
+    from shellgrip.axisym.mesh import Branch, MeridianMesh, graded_nodes
+    from shellgrip.axisym.model import AxisymModel
+    from shellgrip.solvers.continuation import ArcLengthOptions, arc_length
+
+    dome, pcl = _cap(hbar, theta_deg)
+    nodes = graded_nodes(0.0, dome.R * dome.theta, n_elements, "both", 0.8)
+    model = AxisymModel(MeridianMesh((Branch("cap", "sphere", dome.R, nodes, dome.h,
+                                             dome.material, start="axis", end="clamped"),)))
+    n = model.n_dof
+    scale = model.state_scale(dome.h)
+
+    def F(q, lam):
+        return model.energy_derivatives(q)[1] + lam * pcl * model.pressure_force(q)
+
+    def F_x(q, lam):
+        J = np.empty((n, n))
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = 1e-7 * scale[j]
+            J[:, j] = (model.pressure_force(q + e) - model.pressure_force(q - e)) / (2 * e[j])
+        return model.energy_derivatives(q)[2] + lam * pcl * J
+
+    def F_lam(q, lam):
+        return pcl * model.pressure_force(q)
+
+    lams: list = []
+
+    def past_maximum(q, lam, step):
+        lams.append(lam)
+        return len(lams) > 5 and lams[-1] < lams[-2] < lams[-3]
+
+    # the gradient's round-off floor is ~4e-6 of the load here: the corrector stops at 2e-5
+    res = arc_length(F, F_x, F_lam, np.zeros(n), 0.0, lam_end=3.0, x_scale=scale,
+                     options=ArcLengthOptions(ds=0.02, ds_max=0.1, tol=2e-5,
+                                              residual_scale=float(np.linalg.norm(
+                                                  F_lam(np.zeros(n), 0.0)))),
+                     callback=past_maximum)
+    lam = np.asarray(res.lams)
+    i = int(np.argmax(lam))
+    if not 0 < i < len(lam) - 1:
+        raise RuntimeError(f"axisymmetric cap: no pressure maximum up to {lam.max():.3g} "
+                           f"p_cl ({res.message})")
+    a, b, c = np.polyfit(np.arange(3.0), lam[i - 1:i + 2], 2)
+    return float(c - b * b / (4 * a))
+
+
+def pressure_cap_snap_case(n_circ: int = 96, n_merid: int = 36, dlam_max: float = 0.01,
+                           tolerance: float = 0.02) -> list[BenchmarkResult]:
+    """Snap-through of a clamped shallow spherical cap under an external follower pressure:
+    R = 25 mm, h / R = 0.01, cap angle 13 deg (rise 2.56 h, shallow-cap parameter lambda
+    = 2 (3 (1 - nu^2))^(1/4) (H / h)^(1/2) = 3.9, where the axisymmetric limit point comes
+    before any bifurcation), the gripper's rubber, complete at the apex (a polar node,
+    the first ring at one meridional spacing), base clamped.  3D: the shell-space
+    kinematics, :func:`~shellgrip.shell.static.solve_pressure_arc_length` (follower, load
+    steps of at most ``dlam_max`` p_cl) past the maximum; reference: the axisymmetric
+    solver (:func:`axisym_cap_snap`).  One row: the limit pressure / p_cl.  (With every
+    edge clamped the follower load stiffness is symmetric; the free-edge part is the
+    strip's, :func:`pressure_cantilever_case`.)"""
+    from shellgrip.mesh import dome_mesh
+    from shellgrip.shell.static import ArcLengthOptions, solve_pressure_arc_length
+
+    t0 = time.perf_counter()
+    ref = axisym_cap_snap()
+    dome, pcl = _cap(0.01, 13.0)
+    mesh = dome_mesh(dome.R, dome.theta, n_circ, n_merid, dome.theta / n_merid, pole=True)
+    model = ShellModel(mesh, dome.material, dome.h, Supports(clamped=mesh.node_sets["base"]),
+                       third_form=True, shifter=True)
+    lams: list = []
+
+    def past_maximum(d, lam, step):
+        lams.append(lam)
+        return len(lams) > 5 and lams[-1] < lams[-2] < lams[-3]
+
+    path = solve_pressure_arc_length(
+        model, 3.0 * pcl, "follower", callback=past_maximum,
+        options=ArcLengthOptions(dlam0=0.05 * pcl, dlam_max=dlam_max * pcl, max_steps=400))
+    if not path.limit_points:
+        raise RuntimeError(f"cap snap: no limit point up to {max(path.lams) / pcl:.3g} p_cl "
+                           f"({path.message})")
+    return [BenchmarkResult("clamped cap snap, follower p, limit p/p_cl", ref,
+                            path.limit_points[0] / pcl, tolerance,
+                            f"{n_circ}x{n_merid}, {len(path.lams) - 1} arc-length steps",
+                            mesh.n_points, len(model.free), time.perf_counter() - t0)]
 
 
 #: Sze, Liu & Lo 2004 (VERIFICATION.md #9): hemisphere of #5 under alternating radial

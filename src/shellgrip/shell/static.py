@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -207,14 +208,22 @@ class ArcLengthPath:
     message: str
 
 
-def _limit_points(lams) -> tuple:
+def _limit_points(lams, ds=None) -> tuple:
+    """Local maxima of the load factor along a path: the vertex of the parabola through
+    the three points around each, in the path's arc length (``ds``: the arc length of the
+    step that reached each point; equal steps if None), so that steps of unequal length
+    near the maximum do not bias it."""
+    lams = np.asarray(lams, float)
+    s = np.arange(len(lams), dtype=float) if ds is None else np.cumsum(ds)
     out = []
     for i in range(1, len(lams) - 1):
         a, b, c = lams[i - 1], lams[i], lams[i + 1]
         if b > a and b >= c:
-            # vertex of the parabola through (-1, a), (0, b), (1, c) in step units
-            den = a - 2 * b + c
-            out.append(float(b - (c - a) ** 2 / (8 * den)) if den < 0 else float(b))
+            h0, h1 = s[i] - s[i - 1], s[i + 1] - s[i]
+            # lam(t) = b + g t + k t^2 / 2 through t = -h0, 0, h1
+            g = ((c - b) * h0 / h1 + (b - a) * h1 / h0) / (h0 + h1)
+            k = 2.0 * ((c - b) / h1 - (b - a) / h0) / (h0 + h1)
+            out.append(float(b - g * g / (2.0 * k)) if k < 0 else float(b))
     return tuple(out)
 
 
@@ -420,7 +429,8 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
             ds *= opt.dlam_max / abs(Dl)
     lam_arr = np.array(lams)
     return ArcLengthPath(lam_arr, np.array(states), np.array(dss), np.array(its),
-                         tuple(hists), cutbacks, _limit_points(lam_arr), completed, message)
+                         tuple(hists), cutbacks, _limit_points(lam_arr, np.array(dss)), completed,
+                         message)
 
 
 def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
@@ -470,3 +480,57 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
                                                                          lm, s))))
 
 
+
+
+def solve_pressure_arc_length(model, p_end: float, load: str = "follower", triangles=None,
+                              d0=None, options: ArcLengthOptions | None = None, log=None,
+                              callback=None) -> ArcLengthPath:
+    """Equilibrium path of a shell under a uniform pressure p (Pa, against the surface
+    normal), traced through limit points by :func:`arc_length_crisfield` from d0 (default
+    the reference state, p = 0) to ``p_end``; the load factor of the path is p in Pa.
+
+    ``load="follower"``: the pressure acts on the deformed surface and every corrector
+    solves with the whole tangent K(d) + p (-df/dd), its load stiffness not symmetrised
+    (:func:`~shellgrip.shell.loads.follower_pressure_stiffness`; on an open surface its
+    skew part sits on the free-edge rows).  ``"dead"``: reference normals and areas,
+    :func:`solve_arc_length`.  The arc length weighs the vertex displacements only, as in
+    :func:`solve_arc_length`.
+    """
+    from shellgrip.shell.loads import (
+        dead_pressure_load,
+        follower_pressure_load,
+        follower_pressure_stiffness,
+    )
+    from shellgrip.solvers.linear import factorize, single_threaded_blas
+
+    if not (math.isfinite(p_end) and p_end != 0.0):
+        raise ValueError(f"p_end must be a finite, non-zero pressure (Pa), got {p_end!r}")
+    if load == "dead":
+        return solve_arc_length(model, dead_pressure_load(model, 1.0, triangles), p_end, d0,
+                                options, log, callback)
+    if load != "follower":
+        raise ValueError(f"load must be 'follower' or 'dead', got {load!r}")
+    opt = options or ArcLengthOptions()
+    free = model.free
+    x0 = np.zeros(len(free)) if d0 is None else np.asarray(d0, float)[free]
+    w = np.zeros(model.ndof)
+    w[: 3 * model.n_points] = 1.0
+
+    def residual(x):
+        return model.gradient(model.expand(x))[free]
+
+    def pressure_load(x):
+        return follower_pressure_load(model, model.expand(x), 1.0, triangles)[free]
+
+    def factor(x, lam):
+        d = model.expand(x)
+        return factorize(model.hessian(d) + lam * follower_pressure_stiffness(model, d, 1.0,
+                                                                                triangles))
+
+    with single_threaded_blas():
+        return arc_length_crisfield(residual, factor, None, x0, p_end, weights=w[free],
+                                    options=opt, log=log, store=model.expand,
+                                    load=pressure_load,
+                                    callback=(None if callback is None else
+                                              (lambda x, lm, s: callback(model.expand(x),
+                                                                         lm, s))))
