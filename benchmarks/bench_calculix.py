@@ -6,11 +6,12 @@ quadratic quadrilateral shells (S8R; ccx expands them to 20-node bricks) written
 generator below, a *BUCKLE step about the linear state under a 1 Pa external pressure
 (*DLOAD P: dead load, ccx's *BUCKLE has no follower load stiffness), clamped polar hole
 edge, free base.  shellgrip runs ``buckle(dome, solver="shell", load=...)`` on two of its
-own triangle mesh families: the default (``DomeMeshSpec(n)``) and the uniform one
-(``DomeMeshSpec.uniform(n)``).  Error columns: against each solver's finest mesh, against
-VERIFICATION.md #3b (Sanders-Koiter shell of revolution, nu = 0.4998, 2 deg clamped hole)
-interpolated linearly in hbar between its 0.01 and 0.05 rows (only a guide at hbar = 0.02:
-the 3D and finite-strain differences are O(hbar)), and "vs ref": shellgrip against its
+own triangle mesh families: the default (``DomeMeshSpec(n)``, since session 25) and the
+legacy one (``DomeMeshSpec.legacy(n)``, the default of sessions 6-24).  Error columns:
+against each solver's finest mesh, against VERIFICATION.md #3b (Sanders-Koiter shell of
+revolution, nu = 0.4998, 2 deg clamped hole) interpolated linearly in hbar between its 0.01
+and 0.05 rows (only a guide at hbar = 0.02: the 3D and finite-strain differences are
+O(hbar)), and "vs ref": shellgrip against its
 axisymmetric solver on the same dome (the same shell theory, exact around the axis),
 CalculiX against its own limit (Richardson, order 2, from its two finest square meshes).
 
@@ -193,9 +194,8 @@ def main() -> None:
     nu = dome.material.nu if args.nu_ccx is None else args.nu_ccx
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     families = {
-        "default": (DomeMeshSpec, [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]),
-        "uniform": (DomeMeshSpec.uniform,
-                    [24, 32, 48, 64] if args.quick else [24, 32, 48, 64, 96, 128]),
+        "default": (DomeMeshSpec, [24, 32, 48, 64] if args.quick else [24, 32, 48, 64, 96, 128]),
+        "legacy": (DomeMeshSpec.legacy, [32, 48, 64] if args.quick else [32, 48, 64, 96, 128]),
     }
     rows = []
     # warm the compiled kernels (persistent cache) so that no row pays the compile

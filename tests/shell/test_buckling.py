@@ -82,22 +82,30 @@ def test_rest_hessian_is_the_hessian_at_the_stress_free_rest_state():
     assert abs(model.hessian(d) - K).max() > 1e-6 * abs(H).max()  # the check can fail
 
 
-def test_uniform_mesh_family_converges_to_the_axisymmetric_solver():
-    """DomeMeshSpec.uniform (uniform meridional spacing, 2/3 of the base spacing): the
-    follower n = 2 pressure at hbar 0.02 within 1 % of the shell-of-revolution solver
-    (its second method) on 32 base nodes, and closer on 48; the default mesh of the same
-    base ring is 1.04 % above (docs/shell-formulation.md, "Session 25: a uniform mesh
-    family")."""
+def test_default_mesh_family_converges_to_the_axisymmetric_solver():
+    """The default dome mesh since session 25 (uniform meridional spacing at 2/3 of the
+    base spacing, two valve rings): the follower n = 2 pressure at hbar 0.02 within 1 %
+    of the shell-of-revolution solver (its second method) on 32 base nodes (+0.52 %) and
+    closer on 48 (+0.44 %); the legacy default of the same base ring is 1.04 % above; under
+    dead load at hbar 0.05 the n = 1 tilt mode about the clamp stays above n = 2 on 32
+    base nodes, where uniform spacing without the valve rings put it below
+    (docs/shell-formulation.md, "Session 25")."""
     import pytest
 
     from shellgrip.shell.buckling import DomeMeshSpec, buckle_dome
 
     dome = Dome.from_normalized(0.02, math.pi / 2)
     axisym = buckle(dome, solver="axisym", harmonics=[2], modes=1).lowest["P_norm"]
-    assert DomeMeshSpec.uniform(32).rings(math.pi / 2) == 12
-    err = {n: buckle_dome(dome, "follower", modes=2, mesh=DomeMeshSpec.uniform(n))
-           .lowest_by_n[2] / axisym - 1 for n in (32, 48)}
+    assert DomeMeshSpec(32).rings(math.pi / 2) == 12
+    err = {n: buckle_dome(dome, "follower", modes=2, mesh=n).lowest_by_n[2] / axisym - 1
+           for n in (32, 48)}
     assert 0 < err[48] < err[32] < 0.01
+    legacy = buckle_dome(dome, "follower", modes=2, mesh=DomeMeshSpec.legacy(32))
+    assert legacy.lowest_by_n[2] / axisym - 1 > 0.01
+    thick = Dome.from_normalized(0.05, math.pi / 2)
+    for pole_rings, n1_above_n2 in ((2, True), (0, False)):
+        r = buckle_dome(thick, "dead", modes=3, mesh=DomeMeshSpec(32, pole_rings=pole_rings))
+        assert (r.lowest_by_n.get(1, math.inf) > r.lowest_by_n[2]) == n1_above_n2
     with pytest.raises(ValueError, match="ring_factor"):
         DomeMeshSpec(ring_factor=0.0)
 
@@ -108,11 +116,11 @@ def test_cli_sets_the_3d_rings_and_end_refinement():
     from shellgrip.cli import app
 
     r = CliRunner().invoke(app, ["buckle", "--hbar", "0.02", "--solver", "shell", "--mesh",
-                                 "16", "--rings", "6", "--end-refinement", "0", "--modes",
-                                 "2", "--json"])
+                                 "16", "--rings", "7", "--end-refinement", "0.3",
+                                 "--pole-rings", "1", "--modes", "2", "--json"])
     assert r.exit_code == 0, r.output
-    d = json.loads(r.stdout)
-    assert (d["mesh"]["n_circ"], d["mesh"]["n_merid"], d["mesh"]["end_refinement"]) == \
-        (16, 6, 0.0)
+    m = json.loads(r.stdout)["mesh"]
+    assert (m["n_circ"], m["n_merid"], m["end_refinement"], m["pole_rings"]) == \
+        (16, 7, 0.3, 1)
     r = CliRunner().invoke(app, ["buckle", "--rings", "6"])
     assert r.exit_code != 0 and "--solver shell" in r.output

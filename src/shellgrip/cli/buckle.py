@@ -37,10 +37,12 @@ def register(app: typer.Typer) -> None:
         modes: int = typer.Option(5, help="eigenpairs per harmonic and overall."),
         mesh: int = typer.Option(None, help="meridian elements (axisym) / 3D mesh size."),
         rings: int = typer.Option(None, help="--solver shell: rings of elements along the "
-                                  "meridian (default 1.75 mesh theta / 360 deg)."),
+                                  "meridian (default 1.5 mesh theta / 360 deg)."),
         end_refinement: float = typer.Option(None, help="--solver shell: meridional "
                                              "refinement of both ends, in [0, 1) (default "
-                                             "0.6; 0 = uniform)."),
+                                             "0: uniform)."),
+        pole_rings: int = typer.Option(None, help="--solver shell: extra rings at the "
+                                       "valve edge (default 2)."),
         valve: float = typer.Option(2.0, help="half-angle of the clamped pole in degrees."),
         refine_check: bool = typer.Option(False, help="also solve 1.5x finer, report change."),
         out: str = typer.Option(None, help="folder for buckle.json."),
@@ -63,10 +65,10 @@ def register(app: typer.Typer) -> None:
         dome = Dome.from_normalized(hbar, math.radians(theta),
                                     R=quantity(R, "length", "mm", "--R"),
                                     valve_angle=math.radians(valve), base=base)
-        if rings is not None or end_refinement is not None:
+        if rings is not None or end_refinement is not None or pole_rings is not None:
             if solver != "shell":
-                raise ValueError("--rings and --end-refinement set the 3D mesh: use them "
-                                 "with --solver shell")
+                raise ValueError("--rings, --end-refinement and --pole-rings set the 3D "
+                                 "mesh: use them with --solver shell")
             from shellgrip.shell.buckling import DomeMeshSpec
 
             if rings is not None and rings < 1:
@@ -75,7 +77,8 @@ def register(app: typer.Typer) -> None:
             mesh = DomeMeshSpec(
                 n_circ=default.n_circ if mesh is None else mesh, n_merid=rings,
                 end_refinement=(default.end_refinement if end_refinement is None
-                                else end_refinement))
+                                else end_refinement),
+                pole_rings=default.pole_rings if pole_rings is None else pole_rings)
         res = buckle(dome, solver=solver, load=load, harmonics=parse_harmonics(harmonics),
                      modes=modes, mesh=mesh, out=out, refine_check=refine_check)
         d = res.to_dict()

@@ -220,6 +220,7 @@ def dome_mesh(
     end_refinement: float = 0.0,
     coarsening: float = 1.0,
     growth: float = 1.25,
+    pole_rings: int = 0,
 ) -> Mesh:
     """Spherical cap of radius R (m), cap angle ``theta`` (rad) about +z, pole at the top.
 
@@ -232,6 +233,10 @@ def dome_mesh(
     ``end_refinement`` = a in [0, 1) refines both ends instead: the meridional spacing
     varies as 1 - a cos(2 pi s) along the meridian (s in [0, 1]), so the ends get
     (1 - a)/(1 + a) of the spacing in the middle.
+
+    ``pole_rings`` = k adds k rings inside the first meridional interval, at 1/2^k ..
+    1/2 of it from the valve edge: a refinement of the valve edge alone (the tilt mode
+    about a small clamp lives there), the rest of the meridian unchanged.
 
     With ``pole=True`` the cap is closed by a polar node; the valve set is then the pole
     and the first ring (at ``valve_angle``), a clamped region rather than a hole edge.
@@ -253,6 +258,8 @@ def dome_mesh(
         )
     if n_circ % ring_multiple:
         raise ValueError(f"n_circ = {n_circ} must be a multiple of ring_multiple = {ring_multiple}")
+    if not (isinstance(pole_rings, (int, np.integer)) and 0 <= pole_rings <= 10):
+        raise ValueError(f"pole_rings must be an integer in 0..10, got {pole_rings!r}")
     if not (0.0 <= end_refinement < 1.0):
         raise ValueError(f"end_refinement must lie in [0, 1), got {end_refinement!r}")
     if coarsening != 1.0:
@@ -268,6 +275,11 @@ def dome_mesh(
         colat = valve_angle + (theta - valve_angle) * sv
     else:
         colat = _graded(valve_angle, theta, n_merid, grading)
+    if pole_rings:
+        # extra rings in the first interval at 1/2^k of it: refines the valve edge alone
+        frac = 0.5 ** np.arange(pole_rings, 0, -1)
+        colat = np.concatenate([colat[:1], colat[0] + (colat[1] - colat[0]) * frac,
+                                colat[1:]])
     radii = R * np.sin(colat)
     if coarsening != 1.0:
         counts = _counts_from_spacing(radii, R * _local_spacing(colat), 1.0,

@@ -45,39 +45,41 @@ from shellgrip.solvers.linear import factorize
 
 @dataclass(frozen=True)
 class DomeMeshSpec:
-    """Resolution of a dome mesh: ``n_circ`` nodes on the base ring, ``n_merid`` rings of
-    elements along the meridian (default ``ring_factor`` n_circ theta / (2 pi), 1.75),
-    ``grading`` = meridional spacing at the pole / at the base, ``end_refinement`` as in
-    :func:`shellgrip.mesh.dome_mesh`.
+    """Resolution of a dome mesh (:func:`shellgrip.mesh.dome_mesh`): ``n_circ`` nodes on
+    the base ring; ``n_merid`` rings of elements along the meridian (default
+    ``ring_factor`` n_circ theta / (2 pi)); ``grading`` = meridional spacing at the pole /
+    at the base; ``end_refinement`` and ``pole_rings`` as in ``dome_mesh``.
 
-    The default grading 0.3 refines towards the clamped pole: with a coarse pole (grading
-    2) a spurious n = 1 tilt mode about the small clamp came out *below* n = 2 (0.45
-    E hbar^3 at hbar = 0.01, dead load, where the shell-of-revolution solver gives 3.08);
-    refining the pole moves it up (0.60 at grading 0.5, 0.80 at 0.3) while n = 2 stays
-    put (docs/shell-formulation.md)."""
+    The default (since session 25): uniform meridional spacing at 2/3 of the base ring's
+    node spacing (``ring_factor`` 1.5: 3 n_circ / 8 rings on a hemisphere) plus two rings
+    inside the first interval at the valve.  On the free hemisphere it is closer to the
+    axisymmetric solver than the old default (:meth:`legacy`: ``ring_factor`` 1.75, both
+    ends refined, ``end_refinement`` 0.6) at every thickness, with fewer DOFs (96 base
+    nodes, n = 2: +0.05 to +0.45 % against +0.50 to +0.62 %; hbar 0.02, follower:
+    +0.52 % at 32 base nodes against +1.04 %), and the valve rings keep the n = 1 tilt
+    mode about the small clamp (converging from below, slowly) above n = 2, which uniform
+    spacing alone put below it under dead load at hbar >= 0.05 on coarse meshes
+    (docs/shell-formulation.md, "Session 25")."""
 
     n_circ: int = 64
     n_merid: int | None = None
     grading: float = 1.0
-    end_refinement: float = 0.6
-    ring_factor: float = 1.75
+    end_refinement: float = 0.0
+    ring_factor: float = 1.5
+    pole_rings: int = 2
 
     def __post_init__(self):
         if not (math.isfinite(self.ring_factor) and self.ring_factor > 0):
             raise ValueError(f"ring_factor must be a positive number, got {self.ring_factor!r}")
 
     @classmethod
-    def uniform(cls, n_circ: int) -> DomeMeshSpec:
-        """Uniform meridional spacing, 2/3 of the base ring's node spacing (``ring_factor``
-        1.5, no end refinement).  On the free hemisphere it is closer to the axisymmetric
-        solver than the default at every mesh measured (hbar 0.02, follower: +0.43 % at
-        32 base nodes against +1.04 %, +0.04 % at 96 against +0.62 %;
-        docs/shell-formulation.md, "Session 25: a uniform mesh family"), but under dead
-        load at hbar >= 0.05 the n = 1 tilt mode about the clamp comes out below n = 2 on
-        coarse meshes (24-32 base nodes), which the default's refined pole keeps above."""
-        return cls(n_circ=n_circ, end_refinement=0.0, ring_factor=1.5)
+    def legacy(cls, n_circ: int) -> DomeMeshSpec:
+        """The default of sessions 6-24 (``ring_factor`` 1.75, ``end_refinement`` 0.6, no
+        valve rings), which the older tables of docs/shell-formulation.md used."""
+        return cls(n_circ=n_circ, end_refinement=0.6, ring_factor=1.75, pole_rings=0)
 
     def rings(self, theta: float) -> int:
+        """Rings of elements along the meridian, the valve rings not counted."""
         if self.n_merid is not None:
             return self.n_merid
         return max(4, int(round(self.n_circ * theta / (2 * math.pi) * self.ring_factor)))
@@ -146,7 +148,8 @@ def dome_model(dome, mesh: DomeMeshSpec | int | None = None,
         raise ValueError(f"kinematics must be one of {KINEMATICS}, got {kinematics!r}")
     spec = _spec(mesh)
     m = dome_mesh(dome.R, dome.theta, spec.n_circ, spec.rings(dome.theta), dome.valve_angle,
-                  grading=spec.grading, end_refinement=spec.end_refinement)
+                  grading=spec.grading, end_refinement=spec.end_refinement,
+                  pole_rings=spec.pole_rings)
     clamped = [m.node_sets["valve"]]
     if dome.base == "clamped":
         clamped.append(m.node_sets["base"])
@@ -347,6 +350,7 @@ def buckle_shell(dome, load: str = "follower", modes: int = 5, mesh=None, out=No
         rows=rows, modes=mode_rows, lowest=lowest, ring_analogy_P_c_Pa=ring,
         mesh={"elements": r.n_triangles, "n_circ": r.n_circ, "n_merid": r.n_merid,
               "end_refinement": _spec(mesh).end_refinement,
+              "pole_rings": _spec(mesh).pole_rings,
               "nodes": r.n_nodes, "dofs": r.ndof,
               "element": "rotation-free Kirchhoff-Love triangle (mid-edge normals)"},
         elapsed_s=r.seconds,

@@ -191,8 +191,8 @@ class ArcLengthPath:
         residuals: m tuples, the residual norms of each step's corrector iterations.
         cutbacks: total number of step halvings.
         limit_points: load factors at the local maxima of lam along the path (limit
-            points, where load control would snap), from a parabola through the three
-            points around each maximum.
+            points, where load control would snap), from a parabola in the path's arc
+            length through the three points around each maximum.
         completed: whether lam_end was reached (the last point is then exactly on it).
         message: why the run stopped.
     """
