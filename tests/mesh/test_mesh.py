@@ -149,3 +149,29 @@ def test_write_vtu_roundtrip(tmp_path):
     assert np.allclose(back.point_data["displacement"], 1.0)
     with pytest.raises(ValueError, match="point field"):
         write_mesh(tmp_path / "x.vtu", m, point_data={"bad": np.ones(3)})
+
+
+def test_dome_valve_rings_refine_the_first_interval_only():
+    """``pole_rings`` = 2 puts rings at 1/4 and 1/2 of the first meridional interval and
+    leaves the other rings where they were; the surface is still covered (area) and
+    every triangle keeps its orientation."""
+    R, theta, valve = 0.025, math.pi / 2, math.radians(2.0)
+    plain = dome_mesh(R, theta, 32, 12, valve)
+    refined = dome_mesh(R, theta, 32, 12, valve, pole_rings=2)
+
+    def colatitudes(m):
+        return np.unique(np.round(np.arccos(m.points[:, 2] / R), 12))
+
+    c0, c2 = colatitudes(plain), colatitudes(refined)
+    assert len(c2) == len(c0) + 2
+    d = c0[1] - c0[0]
+    assert np.allclose(c2[1:3], c0[0] + d * np.array([0.25, 0.5]))
+    assert np.allclose(np.delete(c2, [1, 2]), c0)
+    exact = 2 * math.pi * R**2 * (math.cos(valve) - math.cos(theta))
+    for m in (plain, refined):
+        assert m.triangle_areas().sum() == pytest.approx(exact, rel=1e-2)  # facets: -0.63 %
+        c = m.points[m.triangles].mean(axis=1)
+        assert np.all(np.einsum("ij,ij->i", m.triangle_normals(), c) > 0)  # outward
+        assert m.n_points - len(m.edges) + m.n_triangles == 0  # still one hole, one edge
+    with pytest.raises(ValueError, match="pole_rings"):
+        dome_mesh(R, theta, 32, 12, valve, pole_rings=-1)
