@@ -397,8 +397,19 @@ def suite_jobs(quick: bool = True) -> list[tuple]:
              for hb in (0.01, 0.05, 0.1) for ld in ("follower", "dead")] \
           + [(free_dome_axisym_case, dict(hbar=hb, load=ld, n_circ=96))
              for hb in (0.01, 0.02, 0.05, 0.1) for ld in ("follower", "dead")]
-    return [(f"{f.__name__}({', '.join(f'{k}={v!r}' for k, v in kw.items())})", f, kw)
-            for f, kw in jobs]
+    return [(f"{f.__name__}({', '.join(f'{k}={v!r}' for k, v in kw.items())})"
+             + (_dome_mesh_tag() if f in (free_dome_case, free_dome_axisym_case) else ""),
+             f, kw) for f, kw in jobs]
+
+
+def _dome_mesh_tag() -> str:
+    """The default dome mesh in the free-dome jobs' ids, so that a results file written
+    with another default (before session 25: the legacy mesh) is not reused for them."""
+    from shellgrip.shell.buckling import DomeMeshSpec
+
+    d = DomeMeshSpec()
+    return (f" [mesh: ring_factor={d.ring_factor}, end_refinement={d.end_refinement}, "
+            f"pole_rings={d.pole_rings}]")
 
 
 def _read_results(path) -> dict:
@@ -657,8 +668,9 @@ def pressure_cap_snap_case(n_circ: int = 96, n_merid: int = 36, dlam_max: float 
                            tolerance: float = 0.02) -> list[BenchmarkResult]:
     """Snap-through of a clamped shallow spherical cap under an external follower pressure:
     R = 25 mm, h / R = 0.01, cap angle 13 deg (rise 2.56 h, shallow-cap parameter lambda
-    = 2 (3 (1 - nu^2))^(1/4) (H / h)^(1/2) = 3.9, where the axisymmetric limit point comes
-    before any bifurcation), the gripper's rubber, complete at the apex (a polar node,
+    = 2 (3 (1 - nu^2))^(1/4) (H / h)^(1/2) = 3.9, low enough for the axisymmetric limit
+    point to come before asymmetric bifurcation in the classical analyses of clamped
+    caps), the gripper's rubber, complete at the apex (a polar node,
     the first ring at one meridional spacing), base clamped.  3D: the shell-space
     kinematics, :func:`~shellgrip.shell.static.solve_pressure_arc_length` (follower, load
     steps of at most ``dlam_max`` p_cl) past the maximum; reference: the axisymmetric
