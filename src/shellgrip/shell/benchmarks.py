@@ -599,6 +599,18 @@ def pressure_cantilever_case(load: str = "follower", nx: int = 32, ny: int = 4,
     ]
 
 
+def _stop_past_maximum():
+    """An arc-length callback that stops once the load factor has fallen twice in a row
+    (a maximum passed, with the points after it for the parabola)."""
+    lams: list = []
+
+    def stop(x, lam, step):
+        lams.append(lam)
+        return len(lams) > 5 and lams[-1] < lams[-2] < lams[-3]
+
+    return stop
+
+
 def _cap(hbar: float, theta_deg: float):
     from shellgrip.design import Dome
 
@@ -643,18 +655,12 @@ def axisym_cap_snap(hbar: float = 0.01, theta_deg: float = 13.0, n_elements: int
     def F_lam(q, lam):
         return pcl * model.pressure_force(q)
 
-    lams: list = []
-
-    def past_maximum(q, lam, step):
-        lams.append(lam)
-        return len(lams) > 5 and lams[-1] < lams[-2] < lams[-3]
-
     # the gradient's round-off floor is ~4e-6 of the load here: the corrector stops at 2e-5
     res = arc_length(F, F_x, F_lam, np.zeros(n), 0.0, lam_end=3.0, x_scale=scale,
                      options=ArcLengthOptions(ds=0.02, ds_max=0.1, tol=2e-5,
                                               residual_scale=float(np.linalg.norm(
                                                   F_lam(np.zeros(n), 0.0)))),
-                     callback=past_maximum)
+                     callback=_stop_past_maximum())
     lam = np.asarray(res.lams)
     i = int(np.argmax(lam))
     if not 0 < i < len(lam) - 1:
@@ -686,14 +692,8 @@ def pressure_cap_snap_case(n_circ: int = 96, n_merid: int = 36, dlam_max: float 
     mesh = dome_mesh(dome.R, dome.theta, n_circ, n_merid, dome.theta / n_merid, pole=True)
     model = ShellModel(mesh, dome.material, dome.h, Supports(clamped=mesh.node_sets["base"]),
                        third_form=True, shifter=True)
-    lams: list = []
-
-    def past_maximum(d, lam, step):
-        lams.append(lam)
-        return len(lams) > 5 and lams[-1] < lams[-2] < lams[-3]
-
     path = solve_pressure_arc_length(
-        model, 3.0 * pcl, "follower", callback=past_maximum,
+        model, 3.0 * pcl, "follower", callback=_stop_past_maximum(),
         options=ArcLengthOptions(dlam0=0.05 * pcl, dlam_max=dlam_max * pcl, max_steps=400))
     if not path.limit_points:
         raise RuntimeError(f"cap snap: no limit point up to {max(path.lams) / pcl:.3g} p_cl "

@@ -435,8 +435,8 @@ def arc_length_crisfield(residual, factor, f, x0, lam_end: float, *, lam0: float
 
 def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
                      options: ArcLengthOptions | None = None, log=None,
-                     callback=None) -> ArcLengthPath:
-    """Geometrically nonlinear equilibrium path of a shell under a proportional dead load
+                     callback=None, load=None, load_stiffness=None) -> ArcLengthPath:
+    """Geometrically nonlinear equilibrium path of a shell under a proportional load
     lam f_ref, traced through limit points (snap-through, snap-back) by
     :func:`arc_length_crisfield` from d0 (default: the reference state, lam = 0).
 
@@ -449,18 +449,22 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
 
     Args:
         model: the :class:`~shellgrip.shell.model.ShellModel`.
-        f_ref: (ndof,) reference load (N).
+        f_ref: (ndof,) reference load (N); None with ``load``.
         lam_end: final load factor.
         d0: (ndof,) starting DOF vector, in equilibrium at lam = 0 (default zeros).
         log: callable(str) for one progress line per step.
+        load, load_stiffness: a state-dependent load, as in :func:`solve_load_steps`
+            (``load(d)`` (ndof,) per unit factor, ``load_stiffness(d)`` its -d load / d d on
+            the free DOFs); every corrector then solves with K(d) + lam load_stiffness(d).
 
     Returns an :class:`ArcLengthPath` whose ``states`` are full (ndof,) DOF vectors.
     """
     from shellgrip.solvers.linear import factorize, single_threaded_blas
 
+    if (load is None) != (load_stiffness is None):
+        raise ValueError("a state-dependent load needs both load and load_stiffness")
     opt = options or ArcLengthOptions()
     free = model.free
-    f = np.asarray(f_ref, float)[free]
     x0 = np.zeros(len(free)) if d0 is None else np.asarray(d0, float)[free]
     w = np.zeros(model.ndof)
     w[: 3 * model.n_points] = 1.0
@@ -469,17 +473,27 @@ def solve_arc_length(model, f_ref, lam_end: float = 1.0, d0=None,
     def residual(x):
         return model.gradient(model.expand(x))[free]
 
-    def factor(x):
-        return factorize(model.hessian(model.expand(x)))
+    if load is None:
+        f, state_load = np.asarray(f_ref, float)[free], None
+
+        def factor(x):
+            return factorize(model.hessian(model.expand(x)))
+    else:
+        f = None
+
+        def state_load(x):
+            return np.asarray(load(model.expand(x)), float)[free]
+
+        def factor(x, lam):
+            d = model.expand(x)
+            return factorize(model.hessian(d) + lam * load_stiffness(d))
 
     with single_threaded_blas():
         return arc_length_crisfield(residual, factor, f, x0, lam_end, weights=w,
-                                    options=opt, log=log, store=model.expand,
+                                    options=opt, log=log, store=model.expand, load=state_load,
                                     callback=(None if callback is None else
                                               (lambda x, lm, s: callback(model.expand(x),
                                                                          lm, s))))
-
-
 
 
 def solve_pressure_arc_length(model, p_end: float, load: str = "follower", triangles=None,
@@ -501,7 +515,6 @@ def solve_pressure_arc_length(model, p_end: float, load: str = "follower", trian
         follower_pressure_load,
         follower_pressure_stiffness,
     )
-    from shellgrip.solvers.linear import factorize, single_threaded_blas
 
     if not (math.isfinite(p_end) and p_end != 0.0):
         raise ValueError(f"p_end must be a finite, non-zero pressure (Pa), got {p_end!r}")
@@ -510,27 +523,7 @@ def solve_pressure_arc_length(model, p_end: float, load: str = "follower", trian
                                 options, log, callback)
     if load != "follower":
         raise ValueError(f"load must be 'follower' or 'dead', got {load!r}")
-    opt = options or ArcLengthOptions()
-    free = model.free
-    x0 = np.zeros(len(free)) if d0 is None else np.asarray(d0, float)[free]
-    w = np.zeros(model.ndof)
-    w[: 3 * model.n_points] = 1.0
-
-    def residual(x):
-        return model.gradient(model.expand(x))[free]
-
-    def pressure_load(x):
-        return follower_pressure_load(model, model.expand(x), 1.0, triangles)[free]
-
-    def factor(x, lam):
-        d = model.expand(x)
-        return factorize(model.hessian(d) + lam * follower_pressure_stiffness(model, d, 1.0,
-                                                                                triangles))
-
-    with single_threaded_blas():
-        return arc_length_crisfield(residual, factor, None, x0, p_end, weights=w[free],
-                                    options=opt, log=log, store=model.expand,
-                                    load=pressure_load,
-                                    callback=(None if callback is None else
-                                              (lambda x, lm, s: callback(model.expand(x),
-                                                                         lm, s))))
+    return solve_arc_length(
+        model, None, p_end, d0, options, log, callback,
+        load=lambda d: follower_pressure_load(model, d, 1.0, triangles),
+        load_stiffness=lambda d: follower_pressure_stiffness(model, d, 1.0, triangles))
