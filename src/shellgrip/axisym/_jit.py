@@ -39,11 +39,9 @@ def single_threaded_blas():
     The axisymmetric problems are small (a few hundred DOFs): on a machine with few,
     shared cores a multi-threaded BLAS spends its time spinning and synchronising (the
     deflation test ran 4x slower with 2 OpenBLAS threads on the loaded 2-core development
-    box).  Without threadpoolctl this is a no-op (set OMP_NUM_THREADS=1 instead)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # optional dependency
-        import contextlib
+    box).  Without threadpoolctl this is a no-op (set OMP_NUM_THREADS=1 instead).  The
+    shared :func:`shellgrip.solvers.linear.single_threaded_blas` (threadpoolctl's library
+    scan made once per process)."""
+    from shellgrip.solvers.linear import single_threaded_blas as shared
 
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+    return shared()

@@ -332,6 +332,7 @@ def buckle_shell(dome, load: str = "follower", modes: int = 5, mesh=None, out=No
     from shellgrip.analysis.buckle import BucklingResult
 
     r = buckle_dome(dome, load=load, modes=modes, mesh=mesh, out=out)
+    spec = _spec(mesh)
     eh3 = dome.E * dome.hbar**3
     rows = tuple({"n": m.n, "P_c_Pa": m.pressure, "P_norm": m.normalized,
                   "residual": m.residual, "harmonic_fraction": m.harmonic_fraction}
@@ -349,8 +350,7 @@ def buckle_shell(dome, load: str = "follower", modes: int = 5, mesh=None, out=No
         theta=dome.theta, E=dome.E, nu=dome.material.nu, valve_angle=dome.valve_angle,
         rows=rows, modes=mode_rows, lowest=lowest, ring_analogy_P_c_Pa=ring,
         mesh={"elements": r.n_triangles, "n_circ": r.n_circ, "n_merid": r.n_merid,
-              "end_refinement": _spec(mesh).end_refinement,
-              "pole_rings": _spec(mesh).pole_rings,
+              "end_refinement": spec.end_refinement, "pole_rings": spec.pole_rings,
               "nodes": r.n_nodes, "dofs": r.ndof,
               "element": "rotation-free Kirchhoff-Love triangle (mid-edge normals)"},
         elapsed_s=r.seconds,

@@ -120,26 +120,32 @@ def solve_pressure_steps(model, pressures, load: str = "follower", triangles=Non
 
     Returns :func:`solve_load_steps`'s list of (p, d, NewtonResult).
     """
+    ps = np.asarray(pressures, float)
+    if ps.ndim != 1 or len(ps) == 0 or not np.all(np.isfinite(ps)) or np.any(np.diff(ps) <= 0):
+        raise ValueError(f"pressures must be a non-empty ascending sequence of finite "
+                         f"numbers (Pa), got {pressures!r}")
+    f, state_load, stiffness = _pressure_load(model, load, triangles)
+    if f is None:  # follower: its value at d0 sets the convergence scale
+        f = state_load(np.zeros(model.ndof) if d0 is None else np.asarray(d0, float))
+    return solve_load_steps(model, f, list(ps), d0, rtol, max_iter, log, load=state_load,
+                            load_stiffness=stiffness)
+
+
+def _pressure_load(model, load: str, triangles):
+    """(dead load vector or None, state-dependent load or None, its stiffness or None) of
+    a unit uniform pressure, for the load-control and arc-length solvers."""
     from shellgrip.shell.loads import (
         dead_pressure_load,
         follower_pressure_load,
         follower_pressure_stiffness,
     )
 
-    ps = np.asarray(pressures, float)
-    if ps.ndim != 1 or len(ps) == 0 or not np.all(np.isfinite(ps)) or np.any(np.diff(ps) <= 0):
-        raise ValueError(f"pressures must be a non-empty ascending sequence of finite "
-                         f"numbers (Pa), got {pressures!r}")
-    d = np.zeros(model.ndof) if d0 is None else np.asarray(d0, float)
     if load == "dead":
-        return solve_load_steps(model, dead_pressure_load(model, 1.0, triangles), list(ps),
-                                d0, rtol, max_iter, log)
+        return dead_pressure_load(model, 1.0, triangles), None, None
     if load != "follower":
         raise ValueError(f"load must be 'follower' or 'dead', got {load!r}")
-    return solve_load_steps(
-        model, follower_pressure_load(model, d, 1.0, triangles), list(ps), d0, rtol,
-        max_iter, log, load=lambda dd: follower_pressure_load(model, dd, 1.0, triangles),
-        load_stiffness=lambda dd: follower_pressure_stiffness(model, dd, 1.0, triangles))
+    return (None, lambda d: follower_pressure_load(model, d, 1.0, triangles),
+            lambda d: follower_pressure_stiffness(model, d, 1.0, triangles))
 
 
 # --------------------------------------------------------------------------- arc length
@@ -510,20 +516,8 @@ def solve_pressure_arc_length(model, p_end: float, load: str = "follower", trian
     :func:`solve_arc_length`.  The arc length weighs the vertex displacements only, as in
     :func:`solve_arc_length`.
     """
-    from shellgrip.shell.loads import (
-        dead_pressure_load,
-        follower_pressure_load,
-        follower_pressure_stiffness,
-    )
-
     if not (math.isfinite(p_end) and p_end != 0.0):
         raise ValueError(f"p_end must be a finite, non-zero pressure (Pa), got {p_end!r}")
-    if load == "dead":
-        return solve_arc_length(model, dead_pressure_load(model, 1.0, triangles), p_end, d0,
-                                options, log, callback)
-    if load != "follower":
-        raise ValueError(f"load must be 'follower' or 'dead', got {load!r}")
-    return solve_arc_length(
-        model, None, p_end, d0, options, log, callback,
-        load=lambda d: follower_pressure_load(model, d, 1.0, triangles),
-        load_stiffness=lambda d: follower_pressure_stiffness(model, d, 1.0, triangles))
+    f, state_load, stiffness = _pressure_load(model, load, triangles)
+    return solve_arc_length(model, f, p_end, d0, options, log, callback, load=state_load,
+                            load_stiffness=stiffness)
